@@ -1,0 +1,189 @@
+"""Configuration of a bank (Algorithm 1): thresholds, bank size and options."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Literal, Mapping
+
+PositionEstimate = Literal["surface", "centre"]
+
+
+@dataclass(frozen=True)
+class BankConfig:
+    """Settings of one bank; validated at construction.
+
+    Distances in metres, times in seconds, widths in beams ("points").
+    The presets name their source: :meth:`paper_laserscan` and
+    :meth:`paper_pointcloud` are the paper's Table 1; :meth:`lidar` and
+    :meth:`camera` are this project's best measured settings.
+    """
+
+    bank_size: int | None = None
+    """Scans kept in the bank; ``None`` chooses it from the measured message rate."""
+    bank_span: float = 0.5
+    """Desired time covered by the bank when its size is automatic."""
+    rate_window: float = 1.5
+    """Automatic size: measure the rate over this long (or ``rate_messages``)."""
+    rate_messages: int = 100
+    alpha: float = 1.0
+    """EMA weight of the new range (1: no smoothing)."""
+    th_edge_max: float = 0.2
+    """Largest range jump between neighbouring beams of one object."""
+    th_pts_min: int = 4
+    """Fewest beams of an object."""
+    th_dist_min: float = 0.01
+    th_dist_max: float = 8.0
+    """Valid ranges lie in [th_dist_min, th_dist_max]."""
+    th_dist_delta_max: float = 0.4
+    """Tracking: largest change of an object's mean range between two scans."""
+    th_width_max: int = 20
+    """Tracking: largest change of an object's width in beams between two scans."""
+    th_conf_min: float = 0.5
+    """Objects with a lower confidence are not reported."""
+    th_speed_min: float = 0.1
+    """Objects slower than this (in the world-fixed frame when one is given) are not moving."""
+    base_confidence: float = 0.3
+    """Trust in the sensor used by the paper's confidence (0.3 lidar, 0.4 camera)."""
+    position_estimate: PositionEstimate = "surface"
+    """``surface``: the paper's mean range at the middle beam; ``centre``: the object's centre."""
+    shadow_suppression: bool = False
+    """Drop runs whose apparent motion comes from occlusion changes on a static surface."""
+    ego_compensation: bool = False
+    """Seed tracking in older scans where the sensor's own motion moved the object."""
+    predictive_seeding: bool = False
+    """Seed each older scan by extrapolating the object's motion between the newer levels."""
+    static_tolerance: float = 0.06
+    """Shadow suppression: a beam whose range changed less than this is static."""
+    static_fraction: float = 0.6
+    """Shadow suppression: a run with at least this share of static beams is static."""
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        _check_positive_int("bank_size", self.bank_size, minimum=2, optional=True)
+        _check_range("bank_span", self.bank_span, 0.0, math.inf, low_open=True)
+        _check_range("rate_window", self.rate_window, 0.0, math.inf, low_open=True)
+        _check_positive_int("rate_messages", self.rate_messages, minimum=2)
+        _check_range("alpha", self.alpha, 0.0, 1.0, low_open=True)
+        _check_range("th_edge_max", self.th_edge_max, 0.0, math.inf, low_open=True)
+        _check_positive_int("th_pts_min", self.th_pts_min, minimum=1)
+        _check_range("th_dist_min", self.th_dist_min, 0.0, math.inf)
+        _check_range("th_dist_max", self.th_dist_max, 0.0, math.inf, low_open=True)
+        if self.th_dist_max <= self.th_dist_min:
+            raise ValueError(
+                f"th_dist_max ({self.th_dist_max}) must be greater than th_dist_min ({self.th_dist_min})"
+            )
+        _check_range("th_dist_delta_max", self.th_dist_delta_max, 0.0, math.inf, low_open=True)
+        _check_positive_int("th_width_max", self.th_width_max, minimum=0)
+        _check_range("th_conf_min", self.th_conf_min, 0.0, 1.0)
+        _check_range("th_speed_min", self.th_speed_min, 0.0, math.inf)
+        _check_range("base_confidence", self.base_confidence, 0.0, 1.0)
+        if self.position_estimate not in ("surface", "centre"):
+            raise ValueError(
+                f"position_estimate must be 'surface' or 'centre', got {self.position_estimate!r}"
+            )
+        for flag in ("shadow_suppression", "ego_compensation", "predictive_seeding"):
+            if not isinstance(getattr(self, flag), bool):
+                raise TypeError(f"{flag} must be a bool, got {getattr(self, flag)!r}")
+        _check_range("static_tolerance", self.static_tolerance, 0.0, math.inf, low_open=True)
+        _check_range("static_fraction", self.static_fraction, 0.0, 1.0, low_open=True)
+
+    # ----------------------------------------------------------------- presets
+    @classmethod
+    def paper_laserscan(cls, **overrides: Any) -> BankConfig:
+        """The paper's Table 1, LaserScan column (RPLIDAR A2M8)."""
+        return cls.from_dict(
+            dict(
+                alpha=1.0, th_edge_max=0.2, th_pts_min=4, th_dist_min=0.01, th_dist_max=8.0,
+                th_dist_delta_max=0.4, th_width_max=20, th_conf_min=0.5, th_speed_min=0.1,
+                base_confidence=0.3, name="paper_laserscan",
+            )
+            | overrides
+        )
+
+    @classmethod
+    def paper_pointcloud(cls, **overrides: Any) -> BankConfig:
+        """The paper's Table 1, PointCloud2 column (RealSense D435)."""
+        return cls.from_dict(
+            dict(
+                alpha=1.0, th_edge_max=0.15, th_pts_min=4, th_dist_min=0.01, th_dist_max=6.5,
+                th_dist_delta_max=0.4, th_width_max=50, th_conf_min=0.5, th_speed_min=0.1,
+                base_confidence=0.4, name="paper_pointcloud",
+            )
+            | overrides
+        )
+
+    @classmethod
+    def lidar(cls, **overrides: Any) -> BankConfig:
+        """This project's default for a 2D lidar: the paper's thresholds plus every improvement."""
+        return cls.paper_laserscan(**(_IMPROVEMENTS | {"name": "lidar"} | overrides))
+
+    @classmethod
+    def camera(cls, **overrides: Any) -> BankConfig:
+        """This project's default for a depth camera projected to a 2D bank."""
+        return cls.paper_pointcloud(**(_IMPROVEMENTS | {"name": "camera"} | overrides))
+
+    # ------------------------------------------------------------ conversions
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> BankConfig:
+        """Build from a mapping; unknown keys raise an error listing the valid ones."""
+        valid = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - valid)
+        if unknown:
+            raise ValueError(
+                f"unknown BankConfig field(s) {unknown}; valid fields: {sorted(valid)}"
+            )
+        return cls(**dict(values))
+
+    def replace(self, **changes: Any) -> BankConfig:
+        """A copy with some fields changed (validated, unknown keys rejected)."""
+        return BankConfig.from_dict(dataclasses.asdict(self) | changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+_IMPROVEMENTS: dict[str, Any] = dict(
+    position_estimate="centre",
+    shadow_suppression=True,
+    ego_compensation=True,
+    predictive_seeding=True,
+)
+
+
+def _check_range(
+    name: str, value: Any, low: float, high: float, *, low_open: bool = False
+) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    too_low = value <= low if low_open else value < low
+    if math.isnan(value) or math.isinf(value) or too_low or value > high:
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name} must lie in {bracket}{low}, {high}], got {value!r}")
+
+
+def _check_positive_int(name: str, value: Any, *, minimum: int, optional: bool = False) -> None:
+    if value is None and optional:
+        return
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be at least {minimum}, got {value}")
+
+
+def bank_size_for_rate(rate_hz: float, span: float) -> int:
+    """The bank size covering ``span`` seconds at ``rate_hz`` (the reference's rule).
+
+    ``ceil(span * rate)``, plus one when that product is whole, and at least 2.
+    """
+    if not (rate_hz > 0 and math.isfinite(rate_hz)):
+        raise ValueError(f"message rate must be positive and finite, got {rate_hz!r}")
+    product = span * rate_hz
+    size = math.ceil(product)
+    if math.isclose(product, round(product), abs_tol=1e-9):
+        size = round(product) + 1
+    return max(2, size)
+
+
+__all__ = ["BankConfig", "bank_size_for_rate", "PositionEstimate"]

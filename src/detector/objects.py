@@ -1,0 +1,271 @@
+"""Detected moving objects: one object, its state per frame, and the array a bank reports.
+
+A :class:`MovingObjectArray` stores its objects as columns of numpy arrays, so
+vectorised consumers (a planner, an environment) read ``array.positions`` or
+``array.frame("map").positions`` directly; indexing or iterating it yields
+:class:`MovingObject` records with every field of the reference's
+``MovingObject.msg``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any, Iterator, Mapping, Sequence, overload
+
+import numpy as np
+
+Vec2 = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class FrameState:
+    """An object's state in one frame: position, velocity and closest point (m, m/s)."""
+
+    frame: str
+    position: Vec2
+    velocity: Vec2
+    velocity_normalized: Vec2
+    speed: float
+    closest_point: Vec2
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True, slots=True)
+class MovingObject:
+    """One detected object. Top-level vectors are in the sensor frame.
+
+    Angles (rad) and distances (m) are measured from the sensor; ``frames``
+    holds the state in every frame whose pose was known for both the newest
+    and the oldest scan (always the sensor frame).
+    """
+
+    stamp: float
+    sensor_frame: str
+    position: Vec2
+    velocity: Vec2
+    velocity_normalized: Vec2
+    speed: float
+    closest_point: Vec2
+    seen_width: float
+    angle_begin: float
+    angle_end: float
+    distance_at_angle_begin: float
+    distance_at_angle_end: float
+    distance: float
+    closest_distance: float
+    angle_for_closest_distance: float
+    confidence: float
+    frames: Mapping[str, FrameState]
+    dt: float
+    """Time between the oldest and newest scans the velocity was measured over (s)."""
+    width_old: float
+    """Seen width in the oldest scan (m)."""
+    position_old: Vec2
+    """Position in the oldest scan, sensor frame of that scan."""
+    transform_ok: bool
+    """Whether every requested frame could be given."""
+
+    @property
+    def map_frame(self) -> str | None:
+        return "map" if "map" in self.frames else None
+
+    @property
+    def fixed_frame(self) -> str | None:
+        return "odom" if "odom" in self.frames else None
+
+    @property
+    def base_frame(self) -> str | None:
+        return "base_link" if "base_link" in self.frames else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain dict of built-in types (JSON-ready)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["frames"] = {name: state.to_dict() for name, state in self.frames.items()}
+        out["map_frame"] = self.map_frame
+        out["fixed_frame"] = self.fixed_frame
+        out["base_frame"] = self.base_frame
+        return out
+
+
+@dataclass(frozen=True)
+class FrameColumns:
+    """Positions, velocities and closest points of all objects of an array in one frame."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    closest_points: np.ndarray
+
+    @property
+    def speeds(self) -> np.ndarray:
+        return np.hypot(self.velocities[:, 0], self.velocities[:, 1])
+
+    @property
+    def velocities_normalized(self) -> np.ndarray:
+        speed = self.speeds[:, None]
+        return np.divide(self.velocities, speed, out=np.zeros_like(self.velocities), where=speed > 0)
+
+
+_SCALAR_COLUMNS = (
+    "seen_width", "angle_begin", "angle_end", "distance_at_angle_begin",
+    "distance_at_angle_end", "distance", "closest_distance",
+    "angle_for_closest_distance", "confidence", "width_old",
+)
+
+
+@dataclass(frozen=True)
+class MovingObjectArray(Sequence[MovingObject]):
+    """The objects a bank reports for one scan (a ``MovingObjectArray`` message).
+
+    Columns have one row per object; ``frames`` maps each available frame
+    name (the sensor frame first) to that frame's :class:`FrameColumns`.
+    """
+
+    stamp: float
+    stamp_old: float
+    origin: str
+    sensor_frame: str
+    frames: Mapping[str, FrameColumns]
+    seen_width: np.ndarray
+    angle_begin: np.ndarray
+    angle_end: np.ndarray
+    distance_at_angle_begin: np.ndarray
+    distance_at_angle_end: np.ndarray
+    distance: np.ndarray
+    closest_distance: np.ndarray
+    angle_for_closest_distance: np.ndarray
+    confidence: np.ndarray
+    width_old: np.ndarray
+    positions_old: np.ndarray
+    beams: np.ndarray
+    """(K, 2) first and last beam index of each object in the newest scan (inclusive)."""
+    transform_ok: bool = True
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    # ------------------------------------------------------------- sequence
+    def __len__(self) -> int:
+        return int(self.confidence.shape[0])
+
+    @overload
+    def __getitem__(self, index: int) -> MovingObject: ...
+    @overload
+    def __getitem__(self, index: slice) -> list[MovingObject]: ...
+    def __getitem__(self, index: int | slice) -> MovingObject | list[MovingObject]:
+        if isinstance(index, slice):
+            return [self._object(i) for i in range(len(self))[index]]
+        k = range(len(self))[index]
+        return self._object(k)
+
+    def __iter__(self) -> Iterator[MovingObject]:
+        return (self._object(i) for i in range(len(self)))
+
+    # -------------------------------------------------------- column access
+    @property
+    def dt(self) -> float:
+        return self.stamp - self.stamp_old
+
+    def frame(self, name: str) -> FrameColumns:
+        """Columns in one frame; a clear error lists the frames that are there."""
+        try:
+            return self.frames[name]
+        except KeyError:
+            raise KeyError(f"frame {name!r} not in this array; available: {list(self.frames)}") from None
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.frames[self.sensor_frame].positions
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self.frames[self.sensor_frame].velocities
+
+    @property
+    def closest_points(self) -> np.ndarray:
+        return self.frames[self.sensor_frame].closest_points
+
+    def with_confidence(self, confidence: np.ndarray) -> MovingObjectArray:
+        """A copy with new confidences (used by the confidence enhancer)."""
+        confidence = np.asarray(confidence, dtype=float)
+        if confidence.shape != self.confidence.shape:
+            raise ValueError(f"expected {self.confidence.shape} confidences, got {confidence.shape}")
+        return dataclasses.replace(self, confidence=confidence)
+
+    def select(self, keep: np.ndarray) -> MovingObjectArray:
+        """A copy holding only the rows where ``keep`` (a boolean mask or index array) selects."""
+        frames = {
+            name: FrameColumns(c.positions[keep], c.velocities[keep], c.closest_points[keep])
+            for name, c in self.frames.items()
+        }
+        columns = {name: getattr(self, name)[keep] for name in _SCALAR_COLUMNS}
+        return dataclasses.replace(
+            self, frames=frames, positions_old=self.positions_old[keep], beams=self.beams[keep], **columns
+        )
+
+    # ---------------------------------------------------------- conversion
+    def _object(self, k: int) -> MovingObject:
+        states = {
+            name: FrameState(
+                frame=name,
+                position=_vec(c.positions[k]),
+                velocity=_vec(c.velocities[k]),
+                velocity_normalized=_vec(_normalized(c.velocities[k])),
+                speed=float(np.hypot(*c.velocities[k])),
+                closest_point=_vec(c.closest_points[k]),
+            )
+            for name, c in self.frames.items()
+        }
+        own = states[self.sensor_frame]
+        return MovingObject(
+            stamp=self.stamp,
+            sensor_frame=self.sensor_frame,
+            position=own.position,
+            velocity=own.velocity,
+            velocity_normalized=own.velocity_normalized,
+            speed=own.speed,
+            closest_point=own.closest_point,
+            frames=states,
+            dt=self.dt,
+            position_old=_vec(self.positions_old[k]),
+            transform_ok=self.transform_ok,
+            **{name: float(getattr(self, name)[k]) for name in _SCALAR_COLUMNS},
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The whole array as built-in types (JSON-ready)."""
+        return {
+            "stamp": self.stamp,
+            "origin_node_name": self.origin,
+            "sensor_frame": self.sensor_frame,
+            "objects": [o.to_dict() for o in self],
+        }
+
+    def to_json(self) -> str:
+        """One JSON line."""
+        return json.dumps(self.to_dict(), separators=(",", ":"))
+
+    @classmethod
+    def empty(cls, stamp: float, origin: str, sensor_frame: str) -> MovingObjectArray:
+        """An array with no objects."""
+        none2 = np.zeros((0, 2))
+        none = np.zeros(0)
+        return cls(
+            stamp=stamp, stamp_old=stamp, origin=origin, sensor_frame=sensor_frame,
+            frames={sensor_frame: FrameColumns(none2, none2, none2)},
+            positions_old=none2, beams=np.zeros((0, 2), dtype=np.intp),
+            **{name: none for name in _SCALAR_COLUMNS},
+        )
+
+
+def _vec(v: np.ndarray) -> Vec2:
+    return (float(v[0]), float(v[1]))
+
+
+def _normalized(v: np.ndarray) -> np.ndarray:
+    n = float(np.hypot(v[0], v[1]))
+    return v / n if n > 0 else np.zeros(2)
+
+
+__all__ = ["FrameState", "MovingObject", "MovingObjectArray", "FrameColumns"]

@@ -1,0 +1,1 @@
+"""mof_env package."""
