@@ -48,6 +48,8 @@ class BankConfig:
     """Trust in the sensor used by the paper's confidence (0.3 lidar, 0.4 camera)."""
     position_estimate: PositionEstimate = "surface"
     """``surface``: the paper's mean range at the middle beam; ``centre``: the object's centre."""
+    radius_max: float = 0.6
+    """Centre estimate: the largest object radius the circle model may assume."""
     shadow_suppression: bool = False
     """Drop runs whose apparent motion comes from occlusion changes on a static surface."""
     ego_compensation: bool = False
@@ -83,6 +85,7 @@ class BankConfig:
             raise ValueError(
                 f"position_estimate must be 'surface' or 'centre', got {self.position_estimate!r}"
             )
+        _check_range("radius_max", self.radius_max, 0.0, math.inf, low_open=True)
         for flag in ("shadow_suppression", "ego_compensation", "predictive_seeding"):
             if not isinstance(getattr(self, flag), bool):
                 raise TypeError(f"{flag} must be a bool, got {getattr(self, flag)!r}")

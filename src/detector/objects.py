@@ -9,6 +9,7 @@ vectorised consumers (a planner, an environment) read ``array.positions`` or
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 from dataclasses import dataclass, field
@@ -191,7 +192,7 @@ class MovingObjectArray(Sequence[MovingObject]):
         confidence = np.asarray(confidence, dtype=float)
         if confidence.shape != self.confidence.shape:
             raise ValueError(f"expected {self.confidence.shape} confidences, got {confidence.shape}")
-        return dataclasses.replace(self, confidence=confidence)
+        return self._replace(confidence=confidence)
 
     def select(self, keep: np.ndarray) -> MovingObjectArray:
         """A copy holding only the rows where ``keep`` (a boolean mask or index array) selects."""
@@ -200,9 +201,14 @@ class MovingObjectArray(Sequence[MovingObject]):
             for name, c in self.frames.items()
         }
         columns = {name: getattr(self, name)[keep] for name in _SCALAR_COLUMNS}
-        return dataclasses.replace(
-            self, frames=frames, positions_old=self.positions_old[keep], beams=self.beams[keep], **columns
-        )
+        return self._replace(frames=frames, positions_old=self.positions_old[keep], beams=self.beams[keep], **columns)
+
+    def _replace(self, **changes: Any) -> MovingObjectArray:
+        # A shallow copy with fields set directly: dataclasses.replace re-runs __init__ and is slow here.
+        new = copy.copy(self)
+        for name, value in changes.items():
+            object.__setattr__(new, name, value)
+        return new
 
     # ---------------------------------------------------------- conversion
     def _object(self, k: int) -> MovingObject:
@@ -249,14 +255,20 @@ class MovingObjectArray(Sequence[MovingObject]):
     @classmethod
     def empty(cls, stamp: float, origin: str, sensor_frame: str) -> MovingObjectArray:
         """An array with no objects."""
-        none2 = np.zeros((0, 2))
-        none = np.zeros(0)
+        none2, none = _NONE2, _NONE
         return cls(
             stamp=stamp, stamp_old=stamp, origin=origin, sensor_frame=sensor_frame,
             frames={sensor_frame: FrameColumns(none2, none2, none2)},
-            positions_old=none2, beams=np.zeros((0, 2), dtype=np.intp),
+            positions_old=none2, beams=_NO_BEAMS,
             **{name: none for name in _SCALAR_COLUMNS},
         )
+
+
+_NONE = np.zeros(0)
+_NONE2 = np.zeros((0, 2))
+_NO_BEAMS = np.zeros((0, 2), dtype=np.intp)
+for _empty in (_NONE, _NONE2, _NO_BEAMS):
+    _empty.flags.writeable = False
 
 
 def _vec(v: np.ndarray) -> Vec2:

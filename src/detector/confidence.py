@@ -1,0 +1,70 @@
+"""Confidence of a found object: the paper's Eq. 1, a constant, or any user function.
+
+A confidence function is called per object as
+``fn(obj, config, dt, width_old, transform_ok) -> float`` (the paper's
+interface). A function that depends only on the widths may also offer
+``batch(width, width_old, config, dt, transform_ok) -> array``, which the
+bank then calls once per scan, before it builds any object.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from detector.config import BankConfig
+    from detector.objects import MovingObject
+
+
+class ConfidenceFunction(Protocol):
+    def __call__(
+        self, obj: MovingObject, config: BankConfig, dt: float, width_old: float, transform_ok: bool
+    ) -> float: ...
+
+
+class PaperConfidence:
+    """Eq. 1 of the paper, clamped to [0, 1].
+
+    ``alpha * ((transform_ok ? 0.5 : 0) - 10/3 (dt - 0.2)(dt - 0.8)
+    - 5 |width - width_old| + base_confidence)``.
+    """
+
+    def __call__(
+        self, obj: MovingObject, config: BankConfig, dt: float, width_old: float, transform_ok: bool
+    ) -> float:
+        return float(self.formula(np.array([obj.seen_width]), np.array([width_old]), dt, transform_ok, config)[0])
+
+    def batch(
+        self, width: np.ndarray, width_old: np.ndarray, config: BankConfig, dt: float, transform_ok: bool
+    ) -> np.ndarray:
+        return self.formula(width, width_old, dt, transform_ok, config)
+
+    @staticmethod
+    def formula(
+        width: np.ndarray, width_old: np.ndarray, dt: float, transform_ok: bool, config: BankConfig
+    ) -> np.ndarray:
+        dt_term = (-10.0 / 3.0) * (dt - 0.2) * (dt - 0.8)
+        value = (0.5 if transform_ok else 0.0) + dt_term + config.base_confidence
+        raw = config.alpha * (value - 5.0 * np.abs(width - width_old))
+        return np.clip(raw, 0.0, 1.0)
+
+
+class ConstantConfidence:
+    """The same confidence for every object (1.0 reports every object found)."""
+
+    def __init__(self, value: float = 1.0) -> None:
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"constant confidence must lie in [0, 1], got {value!r}")
+        self.value = float(value)
+
+    def __call__(
+        self, obj: MovingObject, config: BankConfig, dt: float, width_old: float, transform_ok: bool
+    ) -> float:
+        return self.value
+
+    def batch(
+        self, width: np.ndarray, width_old: np.ndarray, config: BankConfig, dt: float, transform_ok: bool
+    ) -> np.ndarray:
+        return np.full(width.shape, self.value)

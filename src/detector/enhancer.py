@@ -1,0 +1,81 @@
+"""Algorithm 2: raise the confidence of objects that several sources agree on."""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from detector.objects import MovingObjectArray
+
+
+class ConfidenceEnhancer:
+    """Keeps the latest array of each source and raises confidences of objects other sources also see.
+
+    An object of a newly added array matches the first object of another
+    source's latest array whose stamp, position and velocity (in ``frame``)
+    are within ``th_dt`` (s), ``th_pos`` (m) and ``th_vel`` (m/s). Its
+    confidence grows by the mean confidence of its matches, capped at 1.
+    Defaults are the paper's Table 2.
+    """
+
+    def __init__(
+        self,
+        sources: Sequence[str],
+        *,
+        th_dt: float = 0.1,
+        th_pos: float = 0.1,
+        th_vel: float = 0.1,
+        frame: str = "map",
+    ) -> None:
+        names = list(sources)
+        if len(names) < 1 or len(set(names)) != len(names) or not all(isinstance(n, str) for n in names):
+            raise ValueError(f"sources must be distinct names, got {names!r}")
+        for label, value in (("th_dt", th_dt), ("th_pos", th_pos), ("th_vel", th_vel)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{label} must be a finite number >= 0, got {value!r}")
+        self.sources = tuple(names)
+        self.th_dt, self.th_pos, self.th_vel = float(th_dt), float(th_pos), float(th_vel)
+        self.frame = frame
+        self._latest: dict[str, MovingObjectArray] = {}
+
+    def add(self, source: str, array: MovingObjectArray) -> MovingObjectArray:
+        """Cache ``array`` as the latest of ``source`` and return it with enhanced confidences."""
+        if source not in self.sources:
+            raise ValueError(f"unknown source {source!r}; this enhancer fuses {list(self.sources)}")
+        if len(array) and self.frame not in array.frames:
+            raise ValueError(
+                f"source {source!r} gave objects without the {self.frame!r} frame (frames: "
+                f"{list(array.frames)}); pass the sensor's {self.frame!r} pose with each scan"
+            )
+        self._latest[source] = array
+        if len(array) == 0:
+            return array
+        total = np.zeros(len(array))
+        matches = np.zeros(len(array))
+        mine = array.frames[self.frame]
+        for other, cached in self._latest.items():
+            if other == source or len(cached) == 0 or abs(cached.stamp - array.stamp) > self.th_dt:
+                continue
+            theirs = cached.frames[self.frame]
+            close = _distances(mine.positions, theirs.positions) <= self.th_pos
+            close &= _distances(mine.velocities, theirs.velocities) <= self.th_vel
+            found = close.any(axis=1)
+            first = np.argmax(close, axis=1)
+            total += np.where(found, cached.confidence[first], 0.0)
+            matches += found
+        if not matches.any():
+            return array
+        raised = np.minimum(1.0, array.confidence + np.divide(total, matches, out=np.zeros_like(total), where=matches > 0))
+        return array.with_confidence(raised)
+
+    def latest(self, source: str) -> MovingObjectArray | None:
+        """The last array cached for ``source`` (as it arrived, before enhancement)."""
+        return self._latest.get(source)
+
+
+def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pairwise Euclidean distances between rows of (K, 2) and (J, 2)."""
+    d = a[:, None, :] - b[None, :, :]
+    return np.hypot(d[..., 0], d[..., 1])

@@ -1,0 +1,81 @@
+"""Tracking runs back through the bank, newest scan to oldest.
+
+The paper seeds each older scan at the middle beam of the run accepted in the
+newer one and accepts the run there if its width (in beams) and mean range
+changed little. That decision depends only on the pair of consecutive scans,
+so it is made once, when a scan arrives: every run of the new scan gets a
+*parent*, the run it continues in the previous scan (or none). Tracking an
+object through the bank then follows parents, one array lookup per level, and
+costs O(m n) in the worst case.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from detector.segmentation import ScanGeometry, Segments
+
+NO_PARENT = -1
+
+
+def link_to_previous(
+    new: Segments,
+    previous: Segments,
+    *,
+    pts_min: int,
+    width_max: int,
+    dist_delta_max: float,
+    seeds: np.ndarray | None = None,
+    expected_range: np.ndarray | None = None,
+) -> np.ndarray:
+    """Parent run in ``previous`` of every run of ``new`` (``NO_PARENT`` if none), plus a sentinel.
+
+    By default the seed is the run's middle beam and its mean range is what the
+    older run's mean range is compared with; with ego-motion compensation the
+    caller passes the seed beams and expected ranges of the runs' points as
+    the previous sensor pose saw them (-1 seeds: out of view).
+    """
+    if seeds is None:
+        seeds = new.mid[:-1]
+        expected_range = new.mean[:-1]
+    parent = previous.labels[seeds]
+    parent[seeds < 0] = -1
+    length = new.length[:-1]
+    old_length = previous.length[parent]
+    ok = (length >= pts_min) & (old_length >= pts_min)
+    ok &= np.abs(old_length - length) <= width_max
+    ok &= np.abs(previous.mean[parent] - expected_range) <= dist_delta_max
+    return np.append(np.where(ok, parent, NO_PARENT), NO_PARENT)
+
+
+def follow(parents: list[np.ndarray], runs: np.ndarray) -> np.ndarray:
+    """Follow ``runs`` of the newest scan through ``parents`` (newest link first) to the oldest scan.
+
+    Returns the run index in the oldest scan, ``NO_PARENT`` where tracking failed.
+    """
+    for parent in parents:
+        runs = parent[runs]
+    return runs
+
+
+def compensated_seeds(
+    new: Segments,
+    relative_pose: np.ndarray,
+    geometry: ScanGeometry,
+    unit: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Seed beams and expected ranges of the new runs' middle points in the previous sensor pose.
+
+    ``relative_pose`` (x, y, yaw) is the new sensor pose expressed in the
+    previous sensor frame. Seeds out of the previous view are -1.
+    """
+    mid = new.mid[:-1]
+    r = new.mean[:-1]
+    x = r * unit[1, mid]
+    y = r * unit[2, mid]
+    c, s = np.cos(relative_pose[2]), np.sin(relative_pose[2])
+    px = c * x - s * y + relative_pose[0]
+    py = s * x + c * y + relative_pose[1]
+    seeds, inside = geometry.beam_of(np.arctan2(py, px))
+    seeds[~inside] = -1
+    return seeds, np.hypot(px, py)

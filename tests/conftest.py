@@ -1,0 +1,21 @@
+"""Test set-up: make the hand-built scenes importable and locate the shared recordings."""
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+REAL_SCANS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real_scans"
+
+
+def real_scan(name: str) -> Path:
+    """Path of a shared recording; skips outside CI when it is missing, fails in CI."""
+    path = REAL_SCANS / name
+    if not path.exists():
+        if os.environ.get("CI"):
+            pytest.fail(f"recording {path} is missing (CI is set)")
+        pytest.skip(f"recording {path} is not on this machine")
+    return path
