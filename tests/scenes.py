@@ -50,3 +50,37 @@ def scan(
     for a, b in walls:
         ranges = np.minimum(ranges, ray_segment(origin, directions, a, b))
     return np.where(ranges <= range_max, ranges, np.inf)
+
+
+def visible(sensor: tuple[float, float, float], centre: tuple[float, float], radius: float, ranges: np.ndarray, angles: np.ndarray) -> bool:
+    """Whether the beam nearest the bearing to a circle's centre hits that circle first."""
+    dx, dy = centre[0] - sensor[0], centre[1] - sensor[1]
+    bearing = np.arctan2(dy, dx) - sensor[2]
+    beam = int(np.argmin(np.abs(np.angle(np.exp(1j * (angles - bearing))))))
+    return bool(abs(ranges[beam] - (np.hypot(dx, dy) - radius)) < 0.05)
+
+
+def driving_scene(
+    angles: np.ndarray, *, speed: float = 1.0, yaw_rate: float = 0.0, rate: float = 11.0, scans: int = 50,
+    noise: float = 0.01, seed: int = 0,
+):
+    """A robot driving through a walled room with pillars while three people walk.
+
+    Yields ``(t, ranges, pose, people, velocities, seen)`` per scan: the sensor
+    pose (x, y, yaw) in the world, people's centres (3, 2), their velocities
+    (3, 2), and which of them the scan sees.
+    """
+    rng = np.random.default_rng(seed)
+    walls = room_walls(6.0, 4.0)
+    pillars = [(-2.0, 3.4, 0.2), (2.5, -3.4, 0.25), (5.4, 2.5, 0.3)]
+    start = np.array([[-1.0, -3.0], [3.0, 1.5], [0.0, 3.3]])
+    velocity = np.array([[0.3, 1.2], [-1.0, 0.0], [0.0, -1.0]])
+    radius = 0.3
+    for k in range(scans):
+        t = k / rate
+        pose = (-4.0 + speed * t, 0.0, yaw_rate * t)
+        people = start + velocity * t
+        ranges = scan(angles, sensor=pose, circles=pillars + [(x, y, radius) for x, y in people], walls=walls)
+        seen = [visible(pose, p, radius, ranges, angles) for p in people]
+        ranges = ranges + rng.normal(0.0, noise, ranges.shape)
+        yield t, ranges, pose, people, velocity, seen

@@ -159,12 +159,12 @@ def test_paper_confidence_eq_1_by_hand():
     config = BankConfig.paper_laserscan()
     width, width_old, dt = 0.62, 0.60, 0.45
     expected = 1.0 * (0.5 + (-10 / 3) * (dt - 0.2) * (dt - 0.8) - 5.0 * 0.02 + 0.3)
-    got = PaperConfidence.formula(np.array([width]), np.array([width_old]), dt, True, config)
+    got = PaperConfidence.formula(np.array([width]), np.array([width_old]), np.array([2.0]), dt, True, config)
     assert got[0] == pytest.approx(expected)
-    assert PaperConfidence.formula(np.array([0.6]), np.array([0.6]), 0.5, True, config)[0] == 1.0
-    assert PaperConfidence.formula(np.array([0.6]), np.array([0.0]), 0.5, False, config)[0] == 0.0
+    assert PaperConfidence.formula(np.array([0.6]), np.array([0.6]), np.array([2.0]), 0.5, True, config)[0] == 1.0
+    assert PaperConfidence.formula(np.array([0.6]), np.array([0.0]), np.array([2.0]), 0.5, False, config)[0] == 0.0
     camera = BankConfig.paper_pointcloud()
-    assert PaperConfidence.formula(np.array([0.6]), np.array([0.6]), 0.5, False, camera)[0] == pytest.approx(0.7)
+    assert PaperConfidence.formula(np.array([0.6]), np.array([0.6]), np.array([2.0]), 0.5, False, camera)[0] == pytest.approx(0.7)
 
 
 def test_reported_confidence_is_eq_1_of_the_reported_widths():

@@ -230,12 +230,14 @@ class Bank:
         r = r.astype(np.float64, copy=True)
         if not (r >= 0.0).all():
             negative = np.flatnonzero(r < 0.0)
-            if negative.size:
+            finite_negative = negative[np.isfinite(r[negative])]
+            if finite_negative.size:
+                beam = finite_negative[0]
                 raise ValueError(
-                    f"{self.name}: negative range {r[negative[0]]} at beam {negative[0]}; "
+                    f"{self.name}: negative range {r[beam]} at beam {beam}; "
                     "ranges must be >= 0 (use NaN or inf for no return)"
                 )
-            r[np.isnan(r)] = np.inf
+            r[~(r >= 0.0)] = np.inf  # NaN and -inf: no return, as in ROS
         return r
 
     def _smoothed(self, r: np.ndarray, newest: np.ndarray) -> np.ndarray:
@@ -290,9 +292,7 @@ class Bank:
         cfg = self.config
         beams, mask = geometry.run_beams(new_seg, runs)
         if cfg.position_estimate == "centre":
-            old_beams, old_mask = geometry.run_beams(old_seg, old_runs)
-            p_new = geometry.centres(new_seg, beams, mask, self._unit, self._step, cfg.radius_max)
-            p_old = geometry.centres(old_seg, old_beams, old_mask, self._unit, self._step, cfg.radius_max)
+            p_new, p_old = self._centres(new_seg, old_seg, runs, old_runs, beams, mask)
         else:
             p_new = geometry.surface_points(new_seg, runs, self._unit)
             p_old = geometry.surface_points(old_seg, old_runs, self._unit)
@@ -326,7 +326,7 @@ class Bank:
             array = array.with_confidence(confidence)
             reported = confidence >= cfg.th_conf_min
             return array if reported.all() else array.select(reported)
-        confidence = self._checked_confidence(batch(width, width_old, cfg, dt, transform_ok), runs.size)
+        confidence = self._checked_confidence(batch(width, width_old, new_seg.mean[runs], cfg, dt, transform_ok), runs.size)
         reported = confidence >= cfg.th_conf_min
         if not reported.any():
             return self._empty()
@@ -339,6 +339,30 @@ class Bank:
             }
         array = self._array(newest.stamp, oldest.stamp, frames, new_seg, runs, closest, width, width_old, p_old, transform_ok)
         return array.with_confidence(confidence)
+
+    def _centres(
+        self,
+        new_seg: Segments,
+        old_seg: Segments,
+        runs: np.ndarray,
+        old_runs: np.ndarray,
+        beams: np.ndarray,
+        mask: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Object centres in the newest and oldest scans, with one radius per object for both.
+
+        A radius measured in beams jumps by a beam's worth from scan to scan;
+        sharing it keeps that jitter out of the velocity.
+        """
+        old_beams, old_mask = geometry.run_beams(old_seg, old_runs)
+        c_new = geometry.centroids(new_seg, beams, mask, self._unit)
+        c_old = geometry.centroids(old_seg, old_beams, old_mask, self._unit)
+        r_max = self.config.radius_max
+        radius = 0.5 * (
+            geometry.circle_radii(c_new, new_seg.length[runs], self._step, r_max)
+            + geometry.circle_radii(c_old, old_seg.length[old_runs], self._step, r_max)
+        )
+        return geometry.centres(c_new, radius), geometry.centres(c_old, radius)
 
     def _empty(self) -> MovingObjectArray:
         return MovingObjectArray.empty(self._slots[-1].stamp, self.name, self.sensor_frame)

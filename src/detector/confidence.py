@@ -2,9 +2,10 @@
 
 A confidence function is called per object as
 ``fn(obj, config, dt, width_old, transform_ok) -> float`` (the paper's
-interface). A function that depends only on the widths may also offer
-``batch(width, width_old, config, dt, transform_ok) -> array``, which the
-bank then calls once per scan, before it builds any object.
+interface). A function that depends only on widths and distance may also
+offer ``batch(width, width_old, distance, config, dt, transform_ok) ->
+array``, which the bank then calls once per scan, before it builds any
+object.
 """
 
 from __future__ import annotations
@@ -28,26 +29,43 @@ class PaperConfidence:
     """Eq. 1 of the paper, clamped to [0, 1].
 
     ``alpha * ((transform_ok ? 0.5 : 0) - 10/3 (dt - 0.2)(dt - 0.8)
-    - 5 |width - width_old| + base_confidence)``.
+    - 5 |width - width_old| + base_confidence)``. With ``config.width_slack``
+    above 0, the width change that beam quantisation explains at the object's
+    distance (``width_slack * distance``) is not counted.
     """
 
     def __call__(
         self, obj: MovingObject, config: BankConfig, dt: float, width_old: float, transform_ok: bool
     ) -> float:
-        return float(self.formula(np.array([obj.seen_width]), np.array([width_old]), dt, transform_ok, config)[0])
+        width, old, distance = np.array([obj.seen_width]), np.array([width_old]), np.array([obj.distance])
+        return float(self.formula(width, old, distance, dt, transform_ok, config)[0])
 
     def batch(
-        self, width: np.ndarray, width_old: np.ndarray, config: BankConfig, dt: float, transform_ok: bool
+        self,
+        width: np.ndarray,
+        width_old: np.ndarray,
+        distance: np.ndarray,
+        config: BankConfig,
+        dt: float,
+        transform_ok: bool,
     ) -> np.ndarray:
-        return self.formula(width, width_old, dt, transform_ok, config)
+        return self.formula(width, width_old, distance, dt, transform_ok, config)
 
     @staticmethod
     def formula(
-        width: np.ndarray, width_old: np.ndarray, dt: float, transform_ok: bool, config: BankConfig
+        width: np.ndarray,
+        width_old: np.ndarray,
+        distance: np.ndarray,
+        dt: float,
+        transform_ok: bool,
+        config: BankConfig,
     ) -> np.ndarray:
         dt_term = (-10.0 / 3.0) * (dt - 0.2) * (dt - 0.8)
         value = (0.5 if transform_ok else 0.0) + dt_term + config.base_confidence
-        raw = config.alpha * (value - 5.0 * np.abs(width - width_old))
+        change = np.abs(width - width_old)
+        if config.width_slack > 0:
+            change = np.maximum(change - config.width_slack * distance, 0.0)
+        raw = config.alpha * (value - 5.0 * change)
         return np.clip(raw, 0.0, 1.0)
 
 
@@ -65,6 +83,12 @@ class ConstantConfidence:
         return self.value
 
     def batch(
-        self, width: np.ndarray, width_old: np.ndarray, config: BankConfig, dt: float, transform_ok: bool
+        self,
+        width: np.ndarray,
+        width_old: np.ndarray,
+        distance: np.ndarray,
+        config: BankConfig,
+        dt: float,
+        transform_ok: bool,
     ) -> np.ndarray:
         return np.full(width.shape, self.value)

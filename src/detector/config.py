@@ -46,6 +46,8 @@ class BankConfig:
     """Objects slower than this (in the world-fixed frame when one is given) are not moving."""
     base_confidence: float = 0.3
     """Trust in the sensor used by the paper's confidence (0.3 lidar, 0.4 camera)."""
+    width_slack: float = 0.0
+    """Eq. 1 ignores this much width change per metre of range (rad): what beam quantisation explains."""
     position_estimate: PositionEstimate = "surface"
     """``surface``: the paper's mean range at the middle beam; ``centre``: the object's centre."""
     radius_max: float = 0.6
@@ -81,6 +83,7 @@ class BankConfig:
         _check_range("th_conf_min", self.th_conf_min, 0.0, 1.0)
         _check_range("th_speed_min", self.th_speed_min, 0.0, math.inf)
         _check_range("base_confidence", self.base_confidence, 0.0, 1.0)
+        _check_range("width_slack", self.width_slack, 0.0, math.pi)
         if self.position_estimate not in ("surface", "centre"):
             raise ValueError(
                 f"position_estimate must be 'surface' or 'centre', got {self.position_estimate!r}"
@@ -120,12 +123,14 @@ class BankConfig:
     @classmethod
     def lidar(cls, **overrides: Any) -> BankConfig:
         """This project's default for a 2D lidar: the paper's thresholds plus every improvement."""
-        return cls.paper_laserscan(**(_IMPROVEMENTS | {"name": "lidar"} | overrides))
+        # Two beams of a 1-degree lidar: one beam's worth at each end of the run.
+        return cls.paper_laserscan(**(_IMPROVEMENTS | {"width_slack": 0.035, "name": "lidar"} | overrides))
 
     @classmethod
     def camera(cls, **overrides: Any) -> BankConfig:
         """This project's default for a depth camera projected to a 2D bank."""
-        return cls.paper_pointcloud(**(_IMPROVEMENTS | {"name": "camera"} | overrides))
+        # Two bins of the paper's 180-degree, 360-bin projection.
+        return cls.paper_pointcloud(**(_IMPROVEMENTS | {"width_slack": 0.0175, "name": "camera"} | overrides))
 
     # ------------------------------------------------------------ conversions
     @classmethod

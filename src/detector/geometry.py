@@ -30,32 +30,46 @@ def seen_widths(segments: Segments, runs: np.ndarray, step: float) -> np.ndarray
     return np.sqrt(np.maximum(rb * rb + re * re - 2.0 * rb * re * np.cos(span), 0.0))
 
 
-def centres(
-    segments: Segments, beams: np.ndarray, mask: np.ndarray, unit: np.ndarray, step: float, radius_max: float
-) -> np.ndarray:
-    """Estimated object centres (K, 2), modelling each object as a circle seen from the sensor.
-
-    A circle of radius R at distance D subtends a half angle p with
-    ``sin p = R/D`` and shows an arc of half angle ``t = pi/2 - p``. Beams
-    sample that arc about evenly across, which puts the points' centroid
-    ``R/2 (cos t + t/sin t)`` short of the centre. The run's angular extent is
-    about one beam gap wider than its end beams' (half a gap each side). The
-    centre is never put more than ``radius_max`` behind the centroid, so long
-    surfaces (walls) stay about where they are seen.
-    """
+def centroids(segments: Segments, beams: np.ndarray, mask: np.ndarray, unit: np.ndarray) -> np.ndarray:
+    """Mean point of each run's beams, (K, 2)."""
     r = np.where(mask, segments.ranges[beams], 0.0)
     length = mask.sum(axis=1)
-    mean_x = (r * unit[1, beams]).sum(axis=1) / length
-    mean_y = (r * unit[2, beams]).sum(axis=1) / length
-    sin_p = np.sin(np.minimum(0.5 * step * length, 0.5 * np.pi - 1e-6))
-    t = np.arccos(sin_p)
-    shortfall = 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
-    centroid = np.maximum(np.hypot(mean_x, mean_y), 1e-9)
-    scale = np.minimum(1.0 / np.maximum(1.0 - shortfall, 1e-6), 1.0 + radius_max / centroid)
     out = np.empty((beams.shape[0], 2))
-    out[:, 0] = mean_x * scale
-    out[:, 1] = mean_y * scale
+    out[:, 0] = (r * unit[1, beams]).sum(axis=1) / length
+    out[:, 1] = (r * unit[2, beams]).sum(axis=1) / length
     return out
+
+
+def circle_radii(centroid: np.ndarray, length: np.ndarray, step: float, radius_max: float) -> np.ndarray:
+    """Radius of the circle that each run of ``length`` beams with this centroid would be.
+
+    A circle of radius R at distance D subtends a half angle p with
+    ``sin p = R/D``; the run's angular extent is about one beam gap wider than
+    its end beams' (half a gap each side), so ``p = length * step / 2``.
+    """
+    sin_p = np.sin(np.minimum(0.5 * step * length, 0.5 * np.pi - 1e-6))
+    distance = np.hypot(centroid[:, 0], centroid[:, 1]) / (1.0 - _shortfall(sin_p))
+    return np.minimum(distance * sin_p, radius_max)
+
+
+def centres(centroid: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Centres (K, 2) of circles of ``radius`` whose visible arcs have these centroids.
+
+    The circle shows an arc of half angle ``t`` with ``cos t = R/D`` about its
+    centre; beams sample it about evenly across, which puts the centroid
+    ``R/2 (cos t + t/sin t)`` short of the centre, along the bearing.
+    """
+    c = np.maximum(np.hypot(centroid[:, 0], centroid[:, 1]), 1e-9)
+    distance = c + 0.8 * radius
+    for _ in range(3):  # fixed point of D = c + R g(t(D)); converges in a few steps
+        distance = c + distance * _shortfall(np.minimum(radius / distance, 1.0))
+    return centroid * (distance / c)[:, None]
+
+
+def _shortfall(sin_p: np.ndarray) -> np.ndarray:
+    """(D - centroid distance) / D for a circle subtending half angle p (t = pi/2 - p)."""
+    t = np.arccos(np.clip(sin_p, 0.0, 1.0))
+    return 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
 
 
 def closest_beams(segments: Segments, beams: np.ndarray, mask: np.ndarray) -> np.ndarray:

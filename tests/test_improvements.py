@@ -1,0 +1,93 @@
+"""The options beyond the paper, each measured against the paper-faithful preset on the same scans."""
+
+import math
+
+import numpy as np
+import pytest
+
+from detector import Bank, BankConfig
+from scenes import driving_scene, room_walls, scan
+
+N = 360
+STEP = 2 * math.pi / N
+ANGLES = -math.pi + STEP * np.arange(N)
+
+
+def bank(config):
+    return Bank(config, angle_min=-math.pi, angle_increment=STEP, n_points=N, range_max=8.0)
+
+
+def score_driving(config, yaw_rate):
+    """Detection rate of people seen through the whole bank, false reports per scan, median velocity error."""
+    b = bank(config)
+    seen_history, found, chances, false, scans, errors = [], 0, 0, 0, 0, []
+    for t, ranges, pose, people, velocity, seen in driving_scene(ANGLES, speed=1.0, yaw_rate=yaw_rate):
+        seen_history.append(seen)
+        out = b.add_scan(t, ranges, poses={"odom": pose, "map": pose, "base_link": (0.0, 0.0, 0.0)})
+        if not b.ready:
+            continue
+        scans += 1
+        trackable = [all(h[j] for h in seen_history[-b.size:]) for j in range(len(people))]
+        hits = set()
+        for o in out:
+            p = np.array(o.frames["map"].position)
+            d = np.linalg.norm(people - p, axis=1)
+            j = int(d.argmin())
+            if d[j] < 0.5:
+                hits.add(j)
+                errors.append(np.linalg.norm(np.array(o.frames["map"].velocity) - velocity[j]))
+            else:
+                false += 1
+        chances += sum(trackable)
+        found += sum(1 for j in hits if trackable[j])
+    return found / chances, false / scans, float(np.median(errors))
+
+
+@pytest.mark.parametrize("yaw_rate", [0.0, 1.0])
+def test_driving_robot_finds_people_and_not_the_static_world(yaw_rate):
+    ours = score_driving(BankConfig.lidar(bank_size=6), yaw_rate)
+    paper = score_driving(BankConfig.paper_laserscan(bank_size=6), yaw_rate)
+    rate, false, velocity_error = ours
+    assert rate >= 0.75
+    assert false <= 0.2
+    assert velocity_error <= 0.1
+    assert false < 0.5 * paper[1]
+    assert velocity_error < paper[2]
+
+
+def test_ego_compensation_keeps_tracking_through_fast_turns():
+    turning = BankConfig.lidar(bank_size=6)
+    with_compensation = score_driving(turning, 1.0)[0]
+    without = score_driving(turning.replace(ego_compensation=False), 1.0)[0]
+    assert with_compensation > without + 0.2
+
+
+def test_shadow_suppression_keeps_walls_behind_a_walker_still():
+    rng = np.random.default_rng(3)
+    walls = room_walls(3.0, 3.0)
+    scans = []
+    for k in range(40):
+        t = k / 11
+        person = (2.0, -2.0 + 1.0 * t)  # 0.7 m in front of the wall at x = 3
+        ranges = scan(ANGLES, circles=[(*person, 0.3)], walls=walls) + rng.normal(0.0, 0.01, N)
+        scans.append((t, ranges, np.array(person)))
+
+    def run(config):
+        b = bank(config)
+        found = false = reported_scans = 0
+        for t, ranges, person in scans:
+            out = b.add_scan(t, ranges, poses=dict.fromkeys(("base_link", "odom", "map"), (0.0, 0.0, 0.0)))
+            if not b.ready:
+                continue
+            reported_scans += 1
+            near = [np.linalg.norm(o.frames["map"].position - person) < 0.5 for o in out]
+            found += any(near)
+            false += near.count(False)
+        return found / reported_scans, false / reported_scans
+
+    suppressed = run(BankConfig.lidar(bank_size=6))
+    plain = run(BankConfig.lidar(bank_size=6, shadow_suppression=False))
+    paper = run(BankConfig.paper_laserscan(bank_size=6))
+    assert suppressed[0] == 1.0 and plain[0] == 1.0
+    assert paper[1] > 0.5 and plain[1] > 0.5  # the wall next to the shadow "moves"
+    assert suppressed[1] <= 0.05
