@@ -16,6 +16,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from agents.cli import main
+from agents.detect_command import detect_recording
 from conftest import real_scan
 from detector import MovingObject
 
@@ -290,6 +291,15 @@ def test_scans_the_bank_refuses_are_counted_and_the_first_reason_shown(
     assert re.search(r"first rejection: message 21 \(t = 102\.000 s\): .*360", stdout)
 
 
+def test_the_progress_bar_counts_the_messages_to_read_on_standard_error(
+    scene: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    summary = detect_recording(scene, progress=True)
+    err = capsys.readouterr().err
+    assert "0/60" in err and "msg" in err  # 30 scans + 30 clouds
+    assert summary.arrays_written > 0
+
+
 # ------------------------------------------------------------------ bad input
 def test_a_missing_topic_names_the_topics_there(capsys: pytest.CaptureFixture[str]) -> None:
     status, _, stderr = run_detect([str(real_scan(TWO_SCANNERS)), "--topic", "/scan"], capsys)
@@ -322,6 +332,11 @@ def test_a_malformed_mount_is_a_usage_error(mount: str, scene: Path, capsys: pyt
 def test_a_mount_for_a_topic_not_read_is_an_error(scene: Path, capsys: pytest.CaptureFixture[str]) -> None:
     status, _, stderr = run_detect([str(scene), "--topic", "/scan", "--mount", "/cloud=0,0,0"], capsys)
     assert status == 1 and "'/cloud'" in stderr and "topics read: ['/scan']" in stderr
+
+
+def test_two_different_mounts_for_one_topic_are_an_error(scene: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    status, _, stderr = run_detect([str(scene), "--mount", "/scan=0,0,0", "--mount", "/scan=1,0,0"], capsys)
+    assert status == 1 and "--mount given twice for '/scan'" in stderr
 
 
 @pytest.mark.parametrize(

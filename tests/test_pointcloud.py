@@ -145,7 +145,7 @@ def test_voxel_behind_a_360_sensor_wraps_from_the_last_bin_to_the_first() -> Non
 def test_voxel_beyond_the_field_of_view_is_cut_at_its_edge() -> None:
     p = CloudProjection(z_min=-1, z_max=1, leaf=0.2)
     ranges = p.project(np.array([[0.0, 1.0, 0.0], [0.5, 1.0, 0.0]]))
-    # the first voxel spans 90 +- 5.7 degrees: only its half below 90 degrees is in view
+    # the first voxel spans 90 +- 6.3 degrees: only its half below 90 degrees is in view
     assert math.isinf(ranges[0])
     assert ranges[-1] == pytest.approx(1.0, rel=F32_RTOL)
     low = min(corner_angles(0.0, 1.0, 0.2))
@@ -161,7 +161,8 @@ def test_sensor_inside_a_voxel_sees_it_everywhere() -> None:
 def test_each_bin_keeps_the_closest_of_several_points() -> None:
     p = CloudProjection(z_min=-1, z_max=1, n_bins=4)  # 45-degree bins
     ranges = p.project(np.array([[3.0, 0.1, 0], [1.0, 0.2, 0], [2.0, 0.3, 0], [1.0, -0.2, 0]]))
-    np.testing.assert_allclose(ranges, [math.inf, math.hypot(1, 0.2), math.hypot(1, 0.2), math.inf], rtol=F32_RTOL)
+    closest = math.hypot(1, 0.2)
+    np.testing.assert_allclose(ranges, [math.inf, closest, closest, math.inf], rtol=F32_RTOL)
 
 
 def test_height_band_is_inclusive_and_drops_the_rest() -> None:
@@ -304,10 +305,17 @@ class Cloud:
     data: object
 
 
-XYZ = np.array([[1.0, -2.0, 0.5], [3.25, 0.0, -1.5], [np.nan, 1.0, 2.0], [0.125, 4.0, 8.0], [5.0, 6.0, 7.0], [-1.0, -1.0, -1.0]])
+XYZ = np.array(
+    [
+        [1.0, -2.0, 0.5], [3.25, 0.0, -1.5], [np.nan, 1.0, 2.0],
+        [0.125, 4.0, 8.0], [5.0, 6.0, 7.0], [-1.0, -1.0, -1.0],
+    ]
+)
 
 
-def packed_cloud(float_code: str, big_endian: bool, width: int = 3, height: int = 2, row_pad: int = 8) -> Cloud:
+def packed_cloud(
+    float_code: str, big_endian: bool, width: int = 3, height: int = 2, row_pad: int = 8
+) -> Cloud:
     """x, y, z of XYZ after a leading intensity field, padding after z, and padding per row."""
     order = ">" if big_endian else "<"
     size = np.dtype(float_code).itemsize

@@ -87,6 +87,14 @@ def test_run_across_beam_zero_wraps_for_a_360_sensor() -> None:
     assert obj["seen_width"] == pytest.approx(chord(2.9, 6))
 
 
+def test_closed_ring_is_one_run_from_beam_zero() -> None:
+    bank = lidar_360(BankConfig.paper_laserscan(bank_size=2))
+    [obj] = feed(bank, [[r] * 360 for r in (3.0, 2.9)])[1]  # walls closing in all around
+    assert (obj["beam_begin"], obj["beam_end"]) == (0, 359)
+    assert obj["position"] == pytest.approx(polar(2.9, angle(179)))
+    assert obj["seen_width"] == pytest.approx(chord(2.9, 360))
+
+
 def test_no_wrap_for_a_270_degree_sensor() -> None:
     def run(th_pts_min: int) -> list[dict]:
         config = BankConfig.paper_laserscan(bank_size=2, th_pts_min=th_pts_min)

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -13,10 +14,10 @@ PARTIAL = ScanGeometry(-0.75 * math.pi, 1.5 * math.pi / 11, 12)  # 270 degrees
 
 
 def runs_of(ranges, geometry, edge=0.2, dmin=0.01, dmax=8.0):
-    seg = segment(np.asarray(ranges, dtype=float), geometry, dist_min=dmin, dist_max=dmax, edge_max=edge)
-    return seg, [
-        (int(seg.begin[i]), int(seg.end[i]), int(seg.length[i]), float(seg.mean[i])) for i in range(seg.count)
-    ]
+    angles = geometry.angles()
+    unit = np.stack((np.ones_like(angles), np.cos(angles), np.sin(angles)))
+    seg = segment(np.asarray(ranges, dtype=float), geometry, unit, dist_min=dmin, dist_max=dmax, edge_max=edge)
+    return seg, [(int(row[0]), int(row[1]), int(row[2]), row[3]) for row in seg.rows]
 
 
 def test_sees_360_from_the_angles():
@@ -50,6 +51,20 @@ def test_distance_thresholds_make_beams_invalid():
     ranges = [0.005, 0.5, 0.5, 0.5, 8.5, 8.5, 8.5, 3.0, 3.0, 3.0, 3.0, 0.005]
     _, runs = runs_of(ranges, PARTIAL)
     assert [r[:3] for r in runs] == [(1, 3, 3), (7, 10, 4)]
+
+
+def test_run_rows_hold_the_sums_and_end_ranges():
+    ranges = [2.0, 2.05, 2.1, 7.0, 7.0, 7.0, 7.0, 7.0, 7.0, 5.0, 1.95, 1.9]
+    seg, _ = runs_of(ranges, FULL)
+    angles = FULL.angles()
+    beams = [10, 11, 0, 1, 2]
+    begin, end, length, mean, mid, sum_x, sum_y, range_begin, range_end = seg.rows[0]
+    r = np.array(ranges)[beams]
+    assert (begin, end, length, mid) == (10, 2, 5, 0)
+    assert sum_x == pytest.approx(float((r * np.cos(angles[beams])).sum()))
+    assert sum_y == pytest.approx(float((r * np.sin(angles[beams])).sum()))
+    assert (range_begin, range_end) == (1.95, 2.1)
+    assert list(seg.length[:-1]) == [row[2] for row in seg.rows] and seg.length[-1] < 0
 
 
 def test_a_full_ring_is_one_run():

@@ -22,6 +22,10 @@ if TYPE_CHECKING:
 
 DEFAULT_FRAMES = ("base_link", "odom", "map")
 _STILL = 1e-6  # below this relative motion (m, rad) the sensor is taken as not having moved
+# Runs whose surface point moves slower than this share of th_speed_min are not examined further.
+# Exact for the paper's surface position; for centres it leaves room for a surface point that
+# moves slower than the centre (an object crossing close by).
+_PREFILTER = {"surface": 1.0, "centre": 0.5}
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,7 @@ class Bank:
             raise TypeError("confidence must be callable: fn(obj, config, dt, width_old, transform_ok)")
         self.angles = self.geometry.angles()
         self._unit = np.stack((np.ones(n_points), np.cos(self.angles), np.sin(self.angles)))
+        self._cos, self._sin = self._unit[1].tolist(), self._unit[2].tolist()
         self._step = abs(self.geometry.angle_increment)
         self._dist_min = max(self.config.th_dist_min, self.range_min)
         self._dist_max = min(self.config.th_dist_max, self.range_max)
@@ -195,7 +200,7 @@ class Bank:
         if self.config.alpha < 1.0 and self._slots:
             r = self._smoothed(r, self._slots[-1].segments.ranges)
         segments = segment(
-            r, self.geometry,
+            r, self.geometry, self._unit,
             dist_min=self._dist_min, dist_max=self._dist_max, edge_max=self.config.th_edge_max,
         )
         previous = self._slots[-1] if self._slots else None
@@ -288,191 +293,192 @@ class Bank:
         runs = (old_runs != NO_PARENT).nonzero()[0]
         if runs.size == 0:
             return self._empty()
-        old_runs = old_runs[runs]
         cfg = self.config
-        beams, mask = geometry.run_beams(new_seg, runs)
-        if cfg.position_estimate == "centre":
-            p_new, p_old = self._centres(new_seg, old_seg, runs, old_runs, beams, mask)
-        else:
-            p_new = geometry.surface_points(new_seg, runs, self._unit)
-            p_old = geometry.surface_points(old_seg, old_runs, self._unit)
-        closest = geometry.closest_beams(new_seg, beams, mask)
-        closest_xy = new_seg.ranges[closest][:, None] * self._unit[1:, closest].T
         dt = newest.stamp - oldest.stamp
         names = [self.sensor_frame] + [f for f in newest.poses if f in oldest.poses]
-        position, velocity, closest_point = self._in_frames(names, newest.poses, oldest.poses, p_new, p_old, closest_xy, dt)
-        world = next((names.index(f) for f in WORLD_FRAMES if f in names), 0)
-        keep = np.hypot(velocity[world, :, 0], velocity[world, :, 1]) >= cfg.th_speed_min
-        if cfg.shadow_suppression and keep.any():
-            moved = self._motion(oldest.poses, newest.poses)
-            keep &= ~self._shadowed(new_seg, old_seg, runs, old_runs, beams, mask, moved)
-        if not keep.any():
+        new_poses = [_pose_terms(newest.poses[f]) for f in names[1:]]
+        old_poses = [_pose_terms(oldest.poses[f]) for f in names[1:]]
+        world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), None)
+        rows = [
+            row
+            for run, old in zip(runs.tolist(), old_runs[runs].tolist())
+            if (row := self._object_row(new_seg.rows[run], old_seg.rows[old], new_poses, old_poses, world, dt, newest, oldest))
+        ]
+        if not rows:
             return self._empty()
-        if not keep.all():
-            runs, old_runs, closest, p_old = runs[keep], old_runs[keep], closest[keep], p_old[keep]
-            position, velocity, closest_point = position[:, keep], velocity[:, keep], closest_point[:, keep]
-        frames = {
-            name: FrameColumns(position[i], velocity[i], closest_point[i]) for i, name in enumerate(names)
-        }
-        transform_ok = all(f in frames for f in self.frames)
-        width = geometry.seen_widths(new_seg, runs, self._step)
-        width_old = geometry.seen_widths(old_seg, old_runs, self._step)
+        table = np.array(rows)
+        transform_ok = all(f in names for f in self.frames)
         batch = getattr(self.confidence, "batch", None)
         if batch is None:
-            array = self._array(newest.stamp, oldest.stamp, frames, new_seg, runs, closest, width, width_old, p_old, transform_ok)
-            confidence = self._checked_confidence(
-                [self.confidence(o, cfg, dt, float(w), transform_ok) for o, w in zip(array, width_old)], len(array)
-            )
-            array = array.with_confidence(confidence)
-            reported = confidence >= cfg.th_conf_min
-            return array if reported.all() else array.select(reported)
-        confidence = self._checked_confidence(batch(width, width_old, new_seg.mean[runs], cfg, dt, transform_ok), runs.size)
+            return self._with_user_confidence(table, names, newest.stamp, oldest.stamp, transform_ok)
+        confidence = self._checked_confidence(batch(table[:, 0], table[:, 1], table[:, 2], cfg, dt, transform_ok), len(rows))
         reported = confidence >= cfg.th_conf_min
-        if not reported.any():
-            return self._empty()
         if not reported.all():
-            runs, closest, width, width_old, p_old = (a[reported] for a in (runs, closest, width, width_old, p_old))
-            confidence = confidence[reported]
-            frames = {
-                name: FrameColumns(c.positions[reported], c.velocities[reported], c.closest_points[reported])
-                for name, c in frames.items()
-            }
-        array = self._array(newest.stamp, oldest.stamp, frames, new_seg, runs, closest, width, width_old, p_old, transform_ok)
-        return array.with_confidence(confidence)
+            table, confidence = table[reported], confidence[reported]
+            if not len(table):
+                return self._empty()
+        return self._array(table, names, newest.stamp, oldest.stamp, transform_ok).with_confidence(confidence)
 
-    def _centres(
+    def _object_row(
         self,
-        new_seg: Segments,
-        old_seg: Segments,
-        runs: np.ndarray,
-        old_runs: np.ndarray,
-        beams: np.ndarray,
-        mask: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Object centres in the newest and oldest scans, with one radius per object for both.
+        new: list[float],
+        old: list[float],
+        new_poses: list[tuple[float, float, float, float]],
+        old_poses: list[tuple[float, float, float, float]],
+        world: int | None,
+        dt: float,
+        newest: _Slot,
+        oldest: _Slot,
+    ) -> list[float] | None:
+        """One tracked object's row of the report table, or ``None`` when it does not move.
 
-        A radius measured in beams jumps by a beam's worth from scan to scan;
-        sharing it keeps that jitter out of the velocity.
+        Row: width, old width, mean range, begin, end and closest beam, old
+        position (sensor frame), then per frame (the sensor's first) position,
+        velocity and closest point.
+
+        ``new`` and ``old`` are its runs' rows (``segmentation.ROW``) in the newest and oldest scans.
         """
-        old_beams, old_mask = geometry.run_beams(old_seg, old_runs)
-        c_new = geometry.centroids(new_seg, beams, mask, self._unit)
-        c_old = geometry.centroids(old_seg, old_beams, old_mask, self._unit)
-        r_max = self.config.radius_max
-        radius = 0.5 * (
-            geometry.circle_radii(c_new, new_seg.length[runs], self._step, r_max)
-            + geometry.circle_radii(c_old, old_seg.length[old_runs], self._step, r_max)
-        )
-        return geometry.centres(c_new, radius), geometry.centres(c_old, radius)
+        cfg = self.config
+        cos, sin, step = self._cos, self._sin, self._step
+        begin, end, length, mean, mid, sum_x, sum_y, range_begin, range_end = new
+        o_begin, o_end, o_length, o_mean, o_mid, o_sum_x, o_sum_y, o_range_begin, o_range_end = old
+        px, py = mean * cos[int(mid)], mean * sin[int(mid)]
+        qx, qy = o_mean * cos[int(o_mid)], o_mean * sin[int(o_mid)]
+        threshold = cfg.th_speed_min * dt
+        if not _moves(px, py, qx, qy, world, new_poses, old_poses, threshold * _PREFILTER[cfg.position_estimate]):
+            return None
+        if cfg.position_estimate == "centre":
+            cx, cy, ox, oy = sum_x / length, sum_y / length, o_sum_x / o_length, o_sum_y / o_length
+            # One radius for both ends: a radius measured in beams jumps by a beam from scan to scan.
+            radius = 0.5 * (
+                geometry.circle_radius(cx, cy, length, step, cfg.radius_max)
+                + geometry.circle_radius(ox, oy, o_length, step, cfg.radius_max)
+            )
+            px, py = geometry.circle_centre(cx, cy, radius)
+            qx, qy = geometry.circle_centre(ox, oy, radius)
+            if not _moves(px, py, qx, qy, world, new_poses, old_poses, threshold):
+                return None
+        b, e, ob, oe = int(begin), int(end), int(o_begin), int(o_end)
+        if cfg.shadow_suppression and self._shadow(newest, oldest, b, e, int(length), ob, oe):
+            return None
+        closest = geometry.closest_beam(newest.segments.ranges, b, int(length))
+        r_closest = float(newest.segments.ranges[closest])
+        kx, ky = r_closest * cos[closest], r_closest * sin[closest]
+        row = [
+            geometry.seen_width(range_begin, range_end, length, step),
+            geometry.seen_width(o_range_begin, o_range_end, o_length, step),
+            mean, b, e, closest, qx, qy,
+            px, py, (px - qx) / dt, (py - qy) / dt, kx, ky,
+        ]
+        for (x, y, c, s), (x0, y0, c0, s0) in zip(new_poses, old_poses):
+            fx, fy = c * px - s * py + x, s * px + c * py + y
+            gx, gy = c0 * qx - s0 * qy + x0, s0 * qx + c0 * qy + y0
+            row += (fx, fy, (fx - gx) / dt, (fy - gy) / dt, c * kx - s * ky + x, s * kx + c * ky + y)
+        return row
 
-    def _empty(self) -> MovingObjectArray:
-        return MovingObjectArray.empty(self._slots[-1].stamp, self.name, self.sensor_frame)
+    def _shadow(self, newest: _Slot, oldest: _Slot, begin: int, end: int, length: int, o_begin: int, o_end: int) -> bool:
+        """Whether the run's apparent motion comes from a changing occlusion of a static surface.
 
-    def _shadowed(
-        self,
-        new_seg: Segments,
-        old_seg: Segments,
-        runs: np.ndarray,
-        old_runs: np.ndarray,
-        beams: np.ndarray,
-        mask: np.ndarray,
-        moved: np.ndarray | None,
-    ) -> np.ndarray:
-        """Runs whose apparent motion comes from a changing occlusion of a static surface."""
+        A run with an end hidden by something nearer (in the newest or oldest
+        scan) whose beams mostly kept their ranges is a static surface whose
+        visible part changed.
+        """
         cfg = self.config
         wraps = self.geometry.sees_360
-        occluded = geometry.occluded_ends(new_seg, runs, cfg.th_edge_max, wraps)
-        occluded |= geometry.occluded_ends(old_seg, old_runs, cfg.th_edge_max, wraps)
-        if not occluded.any():
-            return occluded
-        r_new = new_seg.ranges[beams]
-        if moved is None:
-            expected, observed = r_new, old_seg.ranges[beams]
-        else:
-            # Where the oldest sensor pose would have seen the newest beams' points.
-            x = r_new * self._unit[1, beams]
-            y = r_new * self._unit[2, beams]
-            c, s = math.cos(moved[2]), math.sin(moved[2])
-            px, py = c * x - s * y + moved[0], s * x + c * y + moved[1]
-            old_beams, inside = self.geometry.beam_of(np.arctan2(py, px))
-            expected = np.hypot(px, py)
-            observed = np.where(inside, old_seg.ranges[old_beams], np.inf)
-        share = geometry.static_share(expected, observed, mask, cfg.static_tolerance)
-        return occluded & (share >= cfg.static_fraction)
-
-    @staticmethod
-    def _in_frames(
-        names: list[str],
-        new_poses: dict[str, np.ndarray],
-        old_poses: dict[str, np.ndarray],
-        p_new: np.ndarray,
-        p_old: np.ndarray,
-        closest_xy: np.ndarray,
-        dt: float,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Positions, velocities and closest points (F, K, 2) in the sensor frame and the posed frames.
-
-        New points move with the newest scan's pose, old ones with the oldest's.
-        """
-        k = p_new.shape[0]
-        posed = names[1:]
-        points = np.concatenate((p_new, closest_xy, p_old))
-        out = np.empty((len(names), 3 * k, 2))
-        out[0] = points
-        if posed:
-            pose = np.empty((len(posed), 3 * k, 3))
-            pose[:, : 2 * k] = np.array([new_poses[f] for f in posed])[:, None, :]
-            pose[:, 2 * k :] = np.array([old_poses[f] for f in posed])[:, None, :]
-            c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-            x, y = points[:, 0], points[:, 1]
-            out[1:, :, 0] = c * x - s * y + pose[..., 0]
-            out[1:, :, 1] = s * x + c * y + pose[..., 1]
-        position, closest_point, old = out[:, :k], out[:, k : 2 * k], out[:, 2 * k :]
-        return position, (position - old) / dt, closest_point
+        new_r, old_r = newest.segments.ranges, oldest.segments.ranges
+        if not (
+            geometry.occluded(new_r, begin, end, cfg.th_edge_max, wraps)
+            or geometry.occluded(old_r, o_begin, o_end, cfg.th_edge_max, wraps)
+        ):
+            return False
+        moved = self._motion(oldest.poses, newest.poses)
+        n = self.geometry.n_points
+        beams = slice(begin, begin + length) if begin + length <= n else (begin + np.arange(length)) % n
+        share = geometry.static_share(new_r[beams], old_r, beams, self._unit, moved, self.geometry, cfg.static_tolerance)
+        return share >= cfg.static_fraction
 
     def _array(
-        self,
-        stamp: float,
-        stamp_old: float,
-        frames: dict[str, FrameColumns],
-        seg: Segments,
-        runs: np.ndarray,
-        closest: np.ndarray,
-        width: np.ndarray,
-        width_old: np.ndarray,
-        p_old: np.ndarray,
-        transform_ok: bool,
+        self, table: np.ndarray, names: list[str], stamp: float, stamp_old: float, transform_ok: bool
     ) -> MovingObjectArray:
-        begin, end = seg.begin[runs], seg.end[runs]
-        angles, ranges = self.angles, seg.ranges
-        beams = np.empty((runs.shape[0], 2), dtype=np.intp)
-        beams[:, 0] = begin
-        beams[:, 1] = end
+        """The MovingObjectArray of the objects whose rows (see :meth:`_object_row`) make ``table``."""
+        begin = table[:, 3].astype(np.intp)
+        end = table[:, 4].astype(np.intp)
+        closest = table[:, 5].astype(np.intp)
+        ranges = self._slots[-1].segments.ranges
+        angles = self.angles
+        frames = {
+            name: FrameColumns(table[:, 8 + 6 * i : 10 + 6 * i], table[:, 10 + 6 * i : 12 + 6 * i], table[:, 12 + 6 * i : 14 + 6 * i])
+            for i, name in enumerate(names)
+        }
         return MovingObjectArray(
             stamp=stamp,
             stamp_old=stamp_old,
             origin=self.name,
             sensor_frame=self.sensor_frame,
             frames=frames,
-            seen_width=width,
+            seen_width=table[:, 0],
             angle_begin=angles[begin],
             angle_end=angles[end],
             distance_at_angle_begin=ranges[begin],
             distance_at_angle_end=ranges[end],
-            distance=seg.mean[runs],
+            distance=table[:, 2],
             closest_distance=ranges[closest],
             angle_for_closest_distance=angles[closest],
-            confidence=np.zeros(runs.shape[0]),
-            width_old=width_old,
-            positions_old=p_old,
-            beams=beams,
+            confidence=np.zeros(table.shape[0]),
+            width_old=table[:, 1],
+            positions_old=table[:, 6:8],
+            beams=np.stack((begin, end), axis=1),
             transform_ok=transform_ok,
         )
+
+    def _with_user_confidence(
+        self, table: np.ndarray, names: list[str], stamp: float, stamp_old: float, transform_ok: bool
+    ) -> MovingObjectArray:
+        """Objects scored one by one by a user's confidence function, then filtered."""
+        array = self._array(table, names, stamp, stamp_old, transform_ok)
+        dt = stamp - stamp_old
+        values = [self.confidence(o, self.config, dt, float(w), transform_ok) for o, w in zip(array, array.width_old)]
+        confidence = self._checked_confidence(values, len(array))
+        array = array.with_confidence(confidence)
+        reported = confidence >= self.config.th_conf_min
+        return array if reported.all() else array.select(reported)
+
+    def _empty(self) -> MovingObjectArray:
+        return MovingObjectArray.empty(self._slots[-1].stamp, self.name, self.sensor_frame)
 
     def _checked_confidence(self, values: Any, count: int) -> np.ndarray:
         values = np.asarray(values, dtype=float)
         if values.shape != (count,) or not np.isfinite(values).all():
             raise ValueError(f"{self.name}: the confidence function must return one finite number per object")
         return values
+
+
+def _pose_terms(pose: np.ndarray) -> tuple[float, float, float, float]:
+    """(x, y, cos yaw, sin yaw) of a pose, as Python numbers."""
+    x, y, yaw = pose.tolist()
+    return x, y, math.cos(yaw), math.sin(yaw)
+
+
+def _moves(
+    px: float,
+    py: float,
+    qx: float,
+    qy: float,
+    world: int | None,
+    new_poses: list[tuple[float, float, float, float]],
+    old_poses: list[tuple[float, float, float, float]],
+    distance: float,
+) -> bool:
+    """Whether the point went from q (oldest scan) to p (newest) over at least ``distance`` in the world frame.
+
+    ``world`` indexes the poses of the world-fixed frame; ``None``: judge in the sensor frame.
+    """
+    if world is not None:
+        x, y, c, s = new_poses[world]
+        px, py = c * px - s * py + x, s * px + c * py + y
+        x, y, c, s = old_poses[world]
+        qx, qy = c * qx - s * qy + x, s * qx + c * qy + y
+    return math.hypot(px - qx, py - qy) >= distance
 
 
 def _checked_geometry(angle_min: float, angle_increment: float, n_points: int) -> ScanGeometry:

@@ -1,103 +1,104 @@
-"""Geometry of tracked runs: positions, seen width, closest point, occlusion and static beams."""
+"""Geometry of one tracked object: seen width, centre, closest beam, occlusion and static beams.
+
+These run once per tracked object on Python numbers: for the few objects of a
+scan that is cheaper than array operations, whose fixed cost per call is the
+larger part here.
+"""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from detector.segmentation import Segments
+from detector.segmentation import ScanGeometry
 
 
-def run_beams(segments: Segments, runs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Beam indices of each run as a padded (K, L_max) matrix, and the mask of real entries."""
-    n = segments.ranges.shape[0]
-    length = segments.length[runs]
-    offsets = np.arange(int(length.max()))
-    beams = (segments.begin[runs][:, None] + offsets) % n
-    return beams, offsets < length[:, None]
+def seen_width(range_begin: float, range_end: float, length: float, step: float) -> float:
+    """Law of cosines between a run's end beams, over ``length - 1`` beam gaps of ``step`` rad."""
+    span = (length - 1) * step
+    squared = range_begin**2 + range_end**2 - 2.0 * range_begin * range_end * math.cos(span)
+    return math.sqrt(max(squared, 0.0))
 
 
-def surface_points(segments: Segments, runs: np.ndarray, unit: np.ndarray) -> np.ndarray:
-    """The paper's position: mean range placed at the middle beam's angle, (K, 2)."""
-    mid = segments.mid[runs]
-    return segments.mean[runs][:, None] * unit[1:, mid].T
-
-
-def seen_widths(segments: Segments, runs: np.ndarray, step: float) -> np.ndarray:
-    """Law of cosines between the end beams, over ``length - 1`` beam gaps."""
-    rb = segments.ranges[segments.begin[runs]]
-    re = segments.ranges[segments.end[runs]]
-    span = (segments.length[runs] - 1) * step
-    return np.sqrt(np.maximum(rb * rb + re * re - 2.0 * rb * re * np.cos(span), 0.0))
-
-
-def centroids(segments: Segments, beams: np.ndarray, mask: np.ndarray, unit: np.ndarray) -> np.ndarray:
-    """Mean point of each run's beams, (K, 2)."""
-    r = np.where(mask, segments.ranges[beams], 0.0)
-    length = mask.sum(axis=1)
-    out = np.empty((beams.shape[0], 2))
-    out[:, 0] = (r * unit[1, beams]).sum(axis=1) / length
-    out[:, 1] = (r * unit[2, beams]).sum(axis=1) / length
-    return out
-
-
-def circle_radii(centroid: np.ndarray, length: np.ndarray, step: float, radius_max: float) -> np.ndarray:
-    """Radius of the circle that each run of ``length`` beams with this centroid would be.
+def circle_radius(cx: float, cy: float, length: float, step: float, radius_max: float) -> float:
+    """Radius of the circle that a run of ``length`` beams with centroid (cx, cy) would be.
 
     A circle of radius R at distance D subtends a half angle p with
     ``sin p = R/D``; the run's angular extent is about one beam gap wider than
     its end beams' (half a gap each side), so ``p = length * step / 2``.
     """
-    sin_p = np.sin(np.minimum(0.5 * step * length, 0.5 * np.pi - 1e-6))
-    distance = np.hypot(centroid[:, 0], centroid[:, 1]) / (1.0 - _shortfall(sin_p))
-    return np.minimum(distance * sin_p, radius_max)
+    sin_p = math.sin(min(0.5 * step * length, 0.5 * math.pi - 1e-6))
+    distance = math.hypot(cx, cy) / (1.0 - _shortfall(sin_p))
+    return min(distance * sin_p, radius_max)
 
 
-def centres(centroid: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """Centres (K, 2) of circles of ``radius`` whose visible arcs have these centroids.
+def circle_centre(cx: float, cy: float, radius: float) -> tuple[float, float]:
+    """Centre of a circle of ``radius`` whose visible arc has its centroid at (cx, cy).
 
     The circle shows an arc of half angle ``t`` with ``cos t = R/D`` about its
     centre; beams sample it about evenly across, which puts the centroid
     ``R/2 (cos t + t/sin t)`` short of the centre, along the bearing.
     """
-    c = np.maximum(np.hypot(centroid[:, 0], centroid[:, 1]), 1e-9)
+    c = max(math.hypot(cx, cy), 1e-9)
     distance = c + 0.8 * radius
-    for _ in range(3):  # fixed point of D = c + R g(t(D)); converges in a few steps
-        distance = c + distance * _shortfall(np.minimum(radius / distance, 1.0))
-    return centroid * (distance / c)[:, None]
+    for _ in range(2):  # fixed point of D = c + D * shortfall(R/D): two steps reach millimetres
+        distance = c + distance * _shortfall(min(radius / distance, 1.0))
+    scale = distance / c
+    return cx * scale, cy * scale
 
 
-def _shortfall(sin_p: np.ndarray) -> np.ndarray:
+def _shortfall(sin_p: float) -> float:
     """(D - centroid distance) / D for a circle subtending half angle p (t = pi/2 - p)."""
-    t = np.arccos(np.clip(sin_p, 0.0, 1.0))
-    return 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
+    t = math.acos(min(max(sin_p, 0.0), 1.0))
+    return 0.5 * sin_p * (sin_p + t / max(math.sin(t), 1e-9))
 
 
-def closest_beams(segments: Segments, beams: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Index of the first beam at the minimum range of each run."""
-    ranges = np.where(mask, segments.ranges[beams], np.inf)
-    return beams[np.arange(beams.shape[0]), ranges.argmin(axis=1)]
-
-
-def occluded_ends(segments: Segments, runs: np.ndarray, edge_max: float, wraps: bool) -> np.ndarray:
-    """True where a run's end beam borders a nearer return: something in front hides part of it."""
-    ranges = segments.ranges
+def closest_beam(ranges: np.ndarray, begin: int, length: int) -> int:
+    """The first beam at the smallest range of the run of ``length`` beams from ``begin`` (may wrap)."""
     n = ranges.shape[0]
-    begin, end = segments.begin[runs], segments.end[runs]
+    if begin + length <= n:
+        return begin + int(ranges[begin : begin + length].argmin())
+    beams = (begin + np.arange(length)) % n
+    return int(beams[ranges[beams].argmin()])
+
+
+def occluded(ranges: np.ndarray, begin: int, end: int, edge_max: float, wraps: bool) -> bool:
+    """Whether a run's end beam borders a nearer return: something in front hides part of it."""
+    n = ranges.shape[0]
     before, after = begin - 1, end + 1
     if wraps:
         before, after = before % n, after % n
-    r_before = np.where(before >= 0, ranges[np.clip(before, 0, n - 1)], np.inf)
-    r_after = np.where(after < n, ranges[np.clip(after, 0, n - 1)], np.inf)
-    return (r_before < ranges[begin] - edge_max) | (r_after < ranges[end] - edge_max)
+    if 0 <= before < n and ranges[before] < ranges[begin] - edge_max:
+        return True
+    return 0 <= after < n and bool(ranges[after] < ranges[end] - edge_max)
 
 
 def static_share(
-    expected: np.ndarray, observed: np.ndarray, mask: np.ndarray, tolerance: float
-) -> np.ndarray:
-    """Share of each run's beams whose range in the oldest scan is what a static surface would give.
+    new_ranges: np.ndarray,
+    old_scan: np.ndarray,
+    beams: np.ndarray | slice,
+    unit: np.ndarray,
+    moved: np.ndarray | None,
+    geometry: ScanGeometry,
+    tolerance: float,
+) -> float:
+    """Share of a run's beams whose ranges a static surface would also give in the oldest scan.
 
-    ``expected``: the newest beams' ranges as the oldest sensor pose would see
-    them; ``observed``: the oldest scan's ranges at those bearings; both (K, L).
+    ``new_ranges`` are the run's ranges at ``beams`` (indices or a slice) in the newest scan;
+    ``moved`` is the newest sensor pose in the oldest sensor frame (``None``:
+    the sensor stood still), used to look where the oldest scan saw the same points.
     """
-    same = np.abs(expected - observed) <= tolerance
-    return (same & mask).sum(axis=1) / mask.sum(axis=1)
+    if moved is None:
+        expected, observed = new_ranges, old_scan[beams]
+    else:
+        x = new_ranges * unit[1, beams]
+        y = new_ranges * unit[2, beams]
+        c, s = math.cos(moved[2]), math.sin(moved[2])
+        px, py = c * x - s * y + moved[0], s * x + c * y + moved[1]
+        old_beams, inside = geometry.beam_of(np.arctan2(py, px))
+        expected = np.hypot(px, py)
+        observed = np.where(inside, old_scan[old_beams], np.inf)
+    with np.errstate(invalid="ignore"):  # inf - inf: no return in both, not a static surface
+        same = np.abs(expected - observed) <= tolerance
+    return float(same.mean())

@@ -52,27 +52,30 @@ class Segments:
     """The runs of one scan (all lengths; the bank applies ``th_pts_min``).
 
     Per beam: ``ranges`` (+inf: no return), ``valid`` and ``labels`` (run
-    index, -1 for an invalid beam). Per run, with one extra sentinel row at
-    the end that fails every tracking test (so that a label of -1 indexes
-    it): ``begin``, ``end`` (beam indices in scan order; a run wrapping past
-    the last beam has ``end < begin``), ``length``, ``mean`` (mean range) and
-    ``mid`` (middle beam).
+    index, -1 for an invalid beam). Per run, as arrays with one extra sentinel
+    entry at the end that fails every tracking test (so that a label of -1
+    indexes it): ``length``, ``mean`` (mean range) and ``mid`` (middle beam).
+    ``rows`` holds each run's :data:`ROW` as Python numbers, for the per-object
+    work of reporting.
     """
 
     ranges: np.ndarray
     valid: np.ndarray
     labels: np.ndarray
-    begin: np.ndarray
-    end: np.ndarray
     length: np.ndarray
     mean: np.ndarray
     mid: np.ndarray
+    rows: list[list[float]]
 
     @property
     def count(self) -> int:
         """Number of runs (without the sentinel)."""
-        return int(self.length.shape[0]) - 1
+        return len(self.rows)
 
+
+ROW = ("begin", "end", "length", "mean", "mid", "sum_x", "sum_y", "range_begin", "range_end")
+"""Per-run values: first and last beam (a run wrapping past the last beam has end < begin),
+beams, mean range, middle beam, sums of the beams' x and y, and the end beams' ranges."""
 
 _SENTINEL_LENGTH = -(10**9)
 
@@ -80,12 +83,13 @@ _SENTINEL_LENGTH = -(10**9)
 def segment(
     ranges: np.ndarray,
     geometry: ScanGeometry,
+    unit: np.ndarray,
     *,
     dist_min: float,
     dist_max: float,
     edge_max: float,
 ) -> Segments:
-    """Split ``ranges`` (no return = +inf) into runs."""
+    """Split ``ranges`` (no return = +inf) into runs; ``unit`` is ``[ones, cos, sin]`` of the beam angles."""
     n = geometry.n_points
     valid = (ranges >= dist_min) & (ranges <= dist_max)
     with np.errstate(invalid="ignore"):  # inf - inf between two no-returns: no link
@@ -95,37 +99,40 @@ def segment(
     cut = np.ones(n + 1, dtype=bool)  # cut[i]: no link between beams i-1 and i
     np.logical_not(link, out=cut[1:-1])
     begin = (valid & cut[:-1]).nonzero()[0]
-    end = (valid & cut[1:]).nonzero()[0]
     count = begin.size
-    length = end - begin + 1
-    totals = np.add.reduceat(np.where(valid, ranges, 0.0), begin) if count else np.zeros(0)
     labels = np.full(n, -1, dtype=np.intp)
+    if count == 0:
+        empty = np.array([_SENTINEL_LENGTH])
+        return Segments(ranges, valid, labels, empty, np.array([np.nan]), np.zeros(1, dtype=np.intp), [])
+    end = (valid & cut[1:]).nonzero()[0]
+    length = end - begin + 1
     labels[valid] = np.arange(count).repeat(length)
-    if (
-        count >= 2
-        and geometry.sees_360
-        and valid[0]
-        and valid[-1]
-        and abs(ranges[0] - ranges[-1]) <= edge_max
-    ):
+    # Sums over [begin_k, begin_k+1) hold run k alone: the beams in between are invalid, zeroed.
+    sums = np.add.reduceat(np.where(valid, ranges, 0.0) * unit, begin, axis=1)
+    table = np.empty((count, len(ROW)))
+    table[:, 0] = begin
+    table[:, 1] = end
+    table[:, 2] = length
+    table[:, 3:4] = sums[0:1].T
+    table[:, 5:7] = sums[1:3].T
+    table[:, 7] = ranges[begin]
+    table[:, 8] = ranges[end]
+    if count >= 2 and geometry.sees_360 and valid[0] and valid[-1] and abs(ranges[0] - ranges[-1]) <= edge_max:
         # The run at the low end continues from the high end: merge the last run into the first.
         count -= 1
         labels[begin[count]:] = 0
-        begin[0] = begin[count]
-        length[0] += length[count]
-        totals[0] += totals[count]
-    begin_s = _with_sentinel(begin, count, 0)
-    end_s = _with_sentinel(end, count, 0)
-    length_s = _with_sentinel(length, count, _SENTINEL_LENGTH)
-    mean = _with_sentinel(totals / np.maximum(length, 1), count, np.nan)
-    mid = (begin_s + (length_s - 1) // 2) % n
-    mid[count] = 0
-    return Segments(ranges, valid, labels, begin_s, end_s, length_s, mean, mid)
-
-
-def _with_sentinel(values: np.ndarray, count: int, fill: float) -> np.ndarray:
-    """The first ``count`` values followed by one sentinel value."""
-    out = np.empty(count + 1, dtype=values.dtype)
-    out[:count] = values[:count]
-    out[count] = fill
-    return out
+        first, last = table[0], table[count]
+        first[0], first[2], first[7] = last[0], first[2] + last[2], last[7]
+        first[3] += last[3]
+        first[5:7] += last[5:7]
+        table = table[:count]
+    table[:, 3] /= table[:, 2]
+    table[:, 4] = (table[:, 0] + (table[:, 2] - 1) // 2) % n
+    columns = np.empty((3, count + 1))
+    columns[:, :count] = table[:, 2:5].T
+    columns[:, count] = (_SENTINEL_LENGTH, np.nan, 0)
+    return Segments(
+        ranges, valid, labels,
+        length=columns[0].astype(np.intp), mean=columns[1], mid=columns[2].astype(np.intp),
+        rows=table.tolist(),
+    )

@@ -1,0 +1,204 @@
+"""Episodes: actions, observations, rewards and outcomes, reproducibility, rendering, pickling, vector envs."""
+
+import math
+import os
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.error import ResetNeeded
+from gymnasium.utils.env_checker import data_equivalence
+
+import mof_env  # noqa: F401  (registers the ids)
+from mof_env.rewards import RewardConfig, reward_terms
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+EMPTY_ROOM = {"n_obstacles": 0, "start": (0.0, 0.0), "goal": (2.0, 1.0)}
+
+
+def _holonomic_toward(obs, target_rel):
+    d = np.asarray(target_rel, dtype=float)
+    return (d / max(np.hypot(*d), 1e-9)).astype(np.float32)
+
+
+def test_driving_to_the_goal_succeeds_with_progress_and_success_rewards():
+    env = gym.make("mof_env/Navigation-v0", robot={"kinematics": "holonomic"}, scenario_params=EMPTY_ROOM,
+                   observation={"type": "oracle"})
+    obs, info = env.reset(seed=3)
+    total_progress, rewards = 0.0, []
+    for _ in range(100):
+        obs, reward, terminated, truncated, info = env.step(_holonomic_toward(obs, obs[-4:-2]))
+        assert reward == pytest.approx(sum(info["rewards"].values()))
+        total_progress += info["rewards"]["progress"]
+        rewards.append(info["rewards"])
+        if terminated or truncated:
+            break
+    assert terminated and info["outcome"] == "success" and info["is_success"]
+    assert rewards[-1]["success"] == 10.0 and all(r["success"] == 0 for r in rewards[:-1])
+    assert total_progress == pytest.approx(math.hypot(2.0, 1.0) - info["distance_to_goal"], abs=1e-9)
+    assert info["distance_to_goal"] <= 0.3
+
+
+def test_driving_into_a_wall_is_a_collision_with_that_wall():
+    env = gym.make("mof_env/Navigation-v0", robot={"kinematics": "holonomic"}, scenario_params=EMPTY_ROOM)
+    _, info = env.reset(seed=0)
+    yaw = info["robot_pose"][2]
+    away = np.array([math.cos(-math.pi - yaw), math.sin(-math.pi - yaw)], dtype=np.float32)  # map -x, robot frame
+    for _ in range(100):
+        _, _, terminated, truncated, info = env.step(away)
+        if terminated:
+            break
+    assert info["outcome"] == "collision" and info["rewards"]["collision"] == -10.0
+    hit = info["collisions"][0]
+    assert hit.kind == "wall" and info["robot_pose"][0] == pytest.approx(-5.0 + 0.25, abs=0.06)
+    with pytest.raises(ResetNeeded, match="call reset"):
+        env.step(away)
+
+
+def test_timeout_truncates():
+    env = gym.make("mof_env/Navigation-v0", time_limit=1.0, scenario_params=EMPTY_ROOM)
+    env.reset(seed=0)
+    for k in range(10):
+        _, _, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+    assert truncated and not terminated and info["outcome"] == "timeout" and info["time"] == pytest.approx(1.0)
+
+
+def test_reward_terms_formula():
+    terms = reward_terms(RewardConfig(), reached=False, collided=True, progress=0.2, clearance=0.1, dt=0.1)
+    assert terms == pytest.approx({"success": 0.0, "collision": -10.0, "progress": 0.2,
+                                   "proximity": -2.0 * 0.2 * 0.1, "time": 0.0})
+
+
+def test_actions_are_clipped_and_bad_ones_raise():
+    def run(action):
+        env = gym.make("mof_env/Navigation-v0", scenario_params={"n_obstacles": 2})
+        env.reset(seed=5)
+        return [env.step(np.asarray(action, dtype=np.float32))[0] for _ in range(5)]
+
+    assert all(np.array_equal(a, b) for a, b in zip(run([7.0, -3.0]), run([1.0, -1.0])))
+    env = gym.make("mof_env/Navigation-v0")
+    with pytest.raises(ResetNeeded):
+        env.unwrapped.step(np.zeros(2))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0.0], dtype=np.float32))
+    with pytest.raises(ValueError, match="2 values"):
+        env.unwrapped.step(np.zeros(3))
+    discrete = gym.make("mof_env/Navigation-v0", action={"type": "discrete"}).unwrapped
+    discrete.reset(seed=0)
+    assert discrete.action_space.n == 15
+    with pytest.raises(ValueError, match=r"\[0, 14\]"):
+        discrete.step(15)
+    discrete.step(14)  # full speed, full left turn
+    assert discrete._episode.world.robot_velocity[0] > 0
+
+
+def _rollout(seed, steps=40, **config):
+    env = gym.make("mof_env/Navigation-v0", **config)
+    env.action_space.seed(seed)
+    out = [env.reset(seed=seed)]
+    for _ in range(steps):
+        step = env.step(env.action_space.sample())
+        out.append(step)
+        if step[2] or step[3]:
+            out.append(env.reset())
+    return out
+
+
+def test_same_seed_same_episode_bit_for_bit():
+    config = {"camera": {"enabled": True}, "odometry": {"translation_noise": 0.02}, "lidar": {"dropout": 0.05}}
+    a, b = _rollout(11, **config), _rollout(11, **config)
+    assert data_equivalence(a, b, exact=True)
+    c = _rollout(12, **config)
+    assert not data_equivalence(a, c)
+
+
+def test_oracle_layout_in_the_paper_crossing_case():
+    env = gym.make("mof_env/PaperCrossing-v0", observation={"type": "oracle", "max_objects": 3},
+                   scenario_params={"distance": 2.0, "speed": 1.0})
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        obs, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    rows = obs[:18].reshape(3, 6)
+    # Sensors static at the origin facing +x: the object is at (2, -4 + 2 t) moving (0, 1).
+    np.testing.assert_allclose(rows[0], [2.0, -2.0, 0.0, 1.0, 1.0, 1.0], atol=1e-5)
+    np.testing.assert_array_equal(rows[1:], 0.0)
+    np.testing.assert_allclose(obs[18:20], [-7.0, -7.0])  # goal in the robot frame
+    np.testing.assert_allclose(info["truth"].positions, [[2.0, -2.0]], atol=1e-9)
+
+
+def test_detector_in_the_loop_finds_the_crossing_object():
+    env = gym.make("mof_env/PaperCrossing-v0", observation={"type": "detected"},
+                   scenario_params={"distance": 2.0, "speed": 1.0})
+    env.reset(seed=0)
+    errors = []
+    for _ in range(50):
+        obs, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+        d, t = info["detections"], info["truth"]
+        if len(d) and 1.0 < info["time"] < 6.0:
+            errors.append((np.hypot(*(d.positions[0] - t.positions[0])), np.hypot(*(d.velocities[0] - t.velocities[0]))))
+    assert len(errors) > 20  # reported in most steps once the banks filled
+    position_error, velocity_error = np.median(np.array(errors), axis=0)
+    assert position_error < 0.3 and velocity_error < 0.3
+    assert obs[5] == 1.0 and 0.5 <= obs[4] <= 1.0
+
+
+def test_lidar_observation_is_the_downsampled_scan():
+    env = gym.make("mof_env/Navigation-v0", scenario_params=EMPTY_ROOM, observation={"type": "lidar", "lidar_downsample": 4},
+                   lidar={"noise_std": 0.0, "range_max": 6.0})
+    obs, info = env.reset(seed=2)
+    assert obs.shape == (90 + 4,)
+    x, y, yaw = info["robot_pose"]
+    phi = -math.pi + 2 * math.pi / 360 * np.arange(360) + yaw
+    with np.errstate(divide="ignore"):
+        tx = np.where(np.cos(phi) > 0, (5 - x) / np.cos(phi), (-5 - x) / np.cos(phi))
+        ty = np.where(np.sin(phi) > 0, (5 - y) / np.sin(phi), (-5 - y) / np.sin(phi))
+    expected = np.minimum(np.minimum(tx, ty), 6.0).reshape(90, 4).min(axis=1)
+    np.testing.assert_allclose(obs[:90], expected, rtol=1e-6)
+
+
+def test_dict_observation_parts():
+    env = gym.make("mof_env/CrowdNavCircle-v0", observation={"type": "dict", "dict_keys": ("detected", "oracle", "lidar")})
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"detected", "oracle", "lidar", "goal", "velocity"}
+    assert env.observation_space.contains(obs)
+    assert obs["oracle"][:, 5].sum() == 5  # five humans within range at the start
+    np.testing.assert_allclose(obs["goal"], [8.0, 0.0], atol=1e-6)  # facing the goal 8 m ahead
+
+
+def test_rgb_array_and_human_rendering():
+    env = gym.make("mof_env/Office-v0", render_mode="rgb_array", render_size=200)
+    env.reset(seed=0)
+    image = env.render()
+    assert image.shape == (200, 200, 3) and image.dtype == np.uint8
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 4  # background, walls, robot, obstacles, goal
+    human = gym.make("mof_env/Office-v0", render_mode="human", render_size=128, render_fps=1000)
+    human.reset(seed=0)
+    assert human.render() is None
+    human.close()
+
+
+def test_envs_pickle_and_restore_their_config():
+    env = gym.make("mof_env/Crossing-v0", lidar={"n_beams": 120})
+    env.reset(seed=0)
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.unwrapped.config == env.unwrapped.config
+    a = env.reset(seed=4)[0]
+    b = clone.reset(seed=4)[0]
+    assert np.array_equal(a, b)
+
+
+def test_async_vector_env_with_spawned_workers():
+    envs = gym.make_vec("mof_env/Navigation-v0", num_envs=2, vectorization_mode="async",
+                        vector_kwargs={"context": "spawn"})
+    try:
+        obs, _ = envs.reset(seed=[0, 1])
+        assert obs.shape == (2, 52) and not np.array_equal(obs[0], obs[1])
+        for _ in range(3):
+            obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+        assert obs.shape == (2, 52) and reward.shape == (2,)
+        assert len(info["truth"]) == 2
+    finally:
+        envs.close()

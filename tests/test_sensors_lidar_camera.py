@@ -1,0 +1,149 @@
+"""Lidar scans, depth-camera clouds and odometry against hand-built scenes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mof_env.camera import CameraConfig, DepthCamera
+from mof_env.geometry import compose, relative
+from mof_env.lidar import Lidar, LidarConfig
+from mof_env.maps import StaticMap
+from mof_env.obstacles import DynamicShapes
+from mof_env.odometry import Odometry, OdometryConfig
+
+ROOM = StaticMap.rectangle(-4.0, -3.0, 6.0, 3.0)
+
+
+def _circles(*circles):
+    c = np.array(circles, dtype=float).reshape(-1, 3)
+    none = np.zeros((0, 2))
+    return DynamicShapes(c[:, :2], c[:, 2], np.arange(len(c)), none, np.zeros(0), none, np.zeros(0, dtype=int))
+
+
+def test_rplidar_defaults():
+    c = LidarConfig()
+    assert (c.n_beams, c.range_min, c.range_max, c.rate) == (360, 0.15, 8.0, 11.0)
+    assert c.angle_increment == pytest.approx(2 * math.pi / 360) and c.full_circle
+
+
+def test_noiseless_scan_matches_the_room_and_range_limits_give_inf():
+    lidar = Lidar(LidarConfig(noise_std=0.0, range_max=6.2), ROOM)
+    scan = lidar.scan(0.5, (0.0, 0.0, 0.0), _circles(), np.random.default_rng(0))
+    a = scan.angle_min + scan.angle_increment * np.arange(360)
+    forward = np.abs(a) < math.radians(20)
+    expected = 6.0 / np.cos(a[forward])
+    expected[expected > 6.2] = np.inf
+    assert np.isfinite(expected).sum() > 20 and np.isinf(expected).sum() > 5
+    np.testing.assert_allclose(scan.ranges[forward], expected)
+    left = np.argmin(np.abs(a - math.pi / 2))
+    assert scan.ranges[left] == pytest.approx(3.0)
+    assert scan.stamp == 0.5
+
+
+def test_objects_closer_than_range_min_are_no_return():
+    lidar = Lidar(LidarConfig(noise_std=0.0, range_min=0.5), ROOM)
+    scan = lidar.scan(0.0, (0.0, 0.0, 0.0), _circles((0.6, 0.0, 0.3)), np.random.default_rng(0))
+    assert np.isinf(scan.ranges[180])  # beam 180 points along +x: 0.3 m < range_min
+
+
+def test_mounting_pose_moves_the_scan_origin():
+    mount = (0.5, 0.0, math.pi / 2)
+    lidar = Lidar(LidarConfig(noise_std=0.0, mount=mount), ROOM)
+    pose = compose((1.0, 0.0, 0.0), mount)  # robot at (1, 0) facing +x; sensor at (1.5, 0) facing +y
+    scan = lidar.scan(0.0, pose, _circles(), np.random.default_rng(0))
+    assert scan.ranges[180] == pytest.approx(3.0)  # sensor forward = map +y
+    assert scan.ranges[90] == pytest.approx(6.0 - 1.5)  # sensor right = map +x
+
+
+def test_noise_and_dropouts_have_the_configured_statistics():
+    lidar = Lidar(LidarConfig(noise_std=0.05, dropout=0.2, range_max=20.0), StaticMap.rectangle(-2, -2, 2, 2))
+    rng = np.random.default_rng(1)
+    clean = Lidar(LidarConfig(noise_std=0.0, range_max=20.0), StaticMap.rectangle(-2, -2, 2, 2))
+    truth = clean.scan(0.0, (0.0, 0.0, 0.0), _circles(), rng).ranges
+    errors, dropped = [], []
+    for _ in range(50):
+        r = lidar.scan(0.0, (0.0, 0.0, 0.0), _circles(), rng).ranges
+        dropped.append(np.isinf(r).mean())
+        errors.append((r - truth)[np.isfinite(r)])
+    e = np.concatenate(errors)
+    assert np.std(e) == pytest.approx(0.05, rel=0.05) and abs(np.mean(e)) < 0.005
+    assert np.mean(dropped) == pytest.approx(0.2, abs=0.02)
+
+
+def test_lidar_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="lidar.range_max"):
+        LidarConfig(range_min=5.0, range_max=4.0)
+    with pytest.raises(ValueError, match="lidar.dropout"):
+        LidarConfig(dropout=1.5)
+    with pytest.raises(ValueError, match="lidar.mount"):
+        LidarConfig(mount=(0.0, 0.0))
+
+
+def _camera(**kw):
+    config = CameraConfig(enabled=True, noise_std=0.0, **kw)
+    return config, DepthCamera(config, StaticMap.rectangle(-10, -10, 3.0, 10), np.array([0.5]))
+
+
+def test_camera_sees_the_wall_at_its_depth_and_the_floor_below():
+    config, camera = _camera(frame="body", mount=(0.0, 0.0, 0.4, 0.0), include_floor=True)
+    cloud = camera.capture(0.0, (0.0, 0.0, 0.0), _circles(), np.random.default_rng(0))
+    x, y, z = cloud.points.T
+    wall = np.isclose(x, 3.0)
+    floor = np.isclose(z, -0.4)
+    assert wall.sum() > 0 and floor.sum() > 0 and np.all(wall | floor)
+    assert np.all(np.abs(np.arctan2(y, x)) <= config.fov_horizontal / 2 + 1e-9)
+    # Floor points lie in front of the wall; wall points span the heights the vertical FOV allows.
+    assert x[floor].max() <= 3.0 + 1e-9
+    assert z[wall].max() == pytest.approx(3.0 * math.tan(config.fov_vertical / 2) * (1 - 1 / config.height), rel=0.05)
+
+
+def test_camera_points_on_an_obstacle_stop_at_its_height():
+    config, camera = _camera(frame="body", mount=(0.0, 0.0, 0.3, 0.0), include_floor=False)
+    cloud = camera.capture(0.0, (0.0, 0.0, 0.0), _circles((1.5, 0.0, 0.35)), np.random.default_rng(0))
+    x, y, z = cloud.points.T
+    on_obstacle = x < 2.0
+    assert on_obstacle.any()
+    assert z[on_obstacle].max() <= 0.5 - 0.3 + 1e-9 and z[on_obstacle].min() >= -0.3 - 1e-9
+    r = np.hypot(x[on_obstacle] - 1.5, y[on_obstacle])
+    np.testing.assert_allclose(r, 0.35, atol=1e-9)
+    above = z > 0.2 + 1e-9
+    assert np.allclose(x[above], 3.0)  # rays over the obstacle reach the wall
+
+
+def test_optical_frame_is_z_forward_x_right_y_down():
+    _, body_cam = _camera(frame="body")
+    _, optical_cam = _camera(frame="optical")
+    shapes = _circles((1.5, 0.5, 0.35))
+    body = body_cam.capture(0.0, (0.0, 0.0, 0.0), shapes, np.random.default_rng(0)).points
+    optical = optical_cam.capture(0.0, (0.0, 0.0, 0.0), shapes, np.random.default_rng(0)).points
+    np.testing.assert_allclose(optical, np.column_stack((-body[:, 1], -body[:, 2], body[:, 0])))
+
+
+def test_camera_depth_noise_grows_with_depth():
+    config = CameraConfig(enabled=True, noise_std=0.01, frame="body", include_floor=False)
+    camera = DepthCamera(config, StaticMap.rectangle(-10, -10, 4.0, 10), np.zeros(0))
+    x = camera.capture(0.0, (0.0, 0.0, 0.0), _circles(), np.random.default_rng(3)).points[:, 0]
+    assert np.std(x - 4.0) == pytest.approx(0.01 * 16.0, rel=0.1)
+
+
+def test_odometry_without_drift_is_the_motion_since_the_start():
+    start = (1.0, 2.0, 0.5)
+    odom = Odometry(OdometryConfig(), start)
+    a, b = start, (2.0, 2.5, 0.9)
+    odom.update(a, b, np.random.default_rng(0))
+    np.testing.assert_allclose(odom.pose, relative(start, b), atol=1e-12)
+    np.testing.assert_allclose(odom.pose_at(0.0), (0.0, 0.0, 0.0), atol=1e-12)
+
+
+def test_odometry_drift_accumulates_and_follows_the_seed():
+    def run(seed):
+        odom = Odometry(OdometryConfig(translation_noise=0.05, yaw_drift=0.02), (0.0, 0.0, 0.0))
+        rng = np.random.default_rng(seed)
+        for k in range(200):
+            odom.update((0.05 * k, 0.0, 0.0), (0.05 * (k + 1), 0.0, 0.0), rng)
+        return odom.pose
+
+    a, b, c = run(1), run(1), run(2)
+    assert a == b and a != c
+    assert 0.0 < math.hypot(a[0] - 10.0, a[1]) < 2.0
