@@ -23,7 +23,7 @@ def noisy_room(n, fov, seed, count=40):
     for k in range(count):
         t = k / 11.0
         ranges = scan(angles, circles=[(x, y, 0.3) for x, y in start + velocity * t], walls=walls)
-        ranges = ranges + rng.normal(0.0, 0.02, n)
+        ranges = np.abs(ranges + rng.normal(0.0, 0.02, n))
         ranges[rng.random(n) < 0.03] = np.nan
         scans.append((t, ranges))
     return angle_min, step, scans
