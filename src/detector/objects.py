@@ -32,7 +32,14 @@ class FrameState:
     closest_point: Vec2
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return {
+            "frame": self.frame,
+            "position": self.position,
+            "velocity": self.velocity,
+            "velocity_normalized": self.velocity_normalized,
+            "speed": self.speed,
+            "closest_point": self.closest_point,
+        }
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,12 +91,15 @@ class MovingObject:
 
     def to_dict(self) -> dict[str, Any]:
         """A plain dict of built-in types (JSON-ready)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out = {name: getattr(self, name) for name in _OBJECT_FIELDS}
         out["frames"] = {name: state.to_dict() for name, state in self.frames.items()}
         out["map_frame"] = self.map_frame
         out["fixed_frame"] = self.fixed_frame
         out["base_frame"] = self.base_frame
         return out
+
+
+_OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(MovingObject))
 
 
 @dataclass(frozen=True)
