@@ -7,6 +7,9 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+# No screen in CI: pygame and matplotlib draw off-screen.
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("MPLBACKEND", "Agg")
 
 REAL_SCANS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real_scans"
 
