@@ -1,0 +1,118 @@
+"""Accuracy of the paper-faithful preset and of each option beyond the paper, on the same scans.
+
+Three hand-built scenes (exact ray casting of circles and walls, 1 cm range
+noise, a 360-beam lidar at 11 Hz, bank of 6):
+
+- crossing: a 0.6 m walker crossing 1.2 m in front of a static sensor at 2 m/s;
+- shadow: a walker 0.7 m in front of a wall, static sensor;
+- driving: the sensor drives at 1 m/s (turning at 0 or 1 rad/s) through a
+  room with pillars while three people walk.
+
+Per scene and configuration: detection rate (share of scans after the bank
+filled in which each trackable walker is reported within 0.5 m), false
+reports per scan, and the median errors of position (to the walker's centre)
+and velocity, both in the map frame.
+
+    python benchmarks/bench_detector_options.py
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from detector import Bank, BankConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from scenes import driving_scene, room_walls, scan, visible  # noqa: E402
+
+N = 360
+STEP = 2 * math.pi / N
+ANGLES = -math.pi + STEP * np.arange(N)
+RATE = 11.0
+STILL = (0.0, 0.0, 0.0)
+
+
+def crossing_scene(seed: int = 0):
+    rng = np.random.default_rng(seed)
+    walls = room_walls(5.0, 4.0)
+    velocity = np.array([[0.0, 2.0]])
+    for k in range(30):
+        t = k / RATE
+        people = np.array([[1.2, -1.6 + 2.0 * t]])
+        ranges = scan(ANGLES, circles=[(*people[0], 0.3)], walls=walls)
+        yield t, ranges + rng.normal(0.0, 0.01, N), STILL, people, velocity, [visible(STILL, people[0], 0.3, ranges, ANGLES)]
+
+
+def shadow_scene(seed: int = 3):
+    rng = np.random.default_rng(seed)
+    walls = room_walls(3.0, 3.0)
+    velocity = np.array([[0.0, 1.0]])
+    for k in range(40):
+        t = k / RATE
+        people = np.array([[2.0, -2.0 + 1.0 * t]])
+        ranges = scan(ANGLES, circles=[(*people[0], 0.3)], walls=walls)
+        yield t, ranges + rng.normal(0.0, 0.01, N), STILL, people, velocity, [True]
+
+
+def score(config: BankConfig, scene) -> tuple[float, float, float, float]:
+    bank = Bank(config, angle_min=-math.pi, angle_increment=STEP, n_points=N, range_max=8.0)
+    history, found, chances, false, scans = [], 0, 0, 0, 0
+    position_errors, velocity_errors = [], []
+    for t, ranges, pose, people, velocity, seen in scene:
+        history.append(seen)
+        out = bank.add_scan(t, ranges, poses={"base_link": STILL, "odom": pose, "map": pose})
+        if not bank.ready:
+            continue
+        scans += 1
+        trackable = [all(h[j] for h in history[-bank.size:]) for j in range(len(people))]
+        hits = set()
+        for o in out:
+            p = np.array(o.frames["map"].position)
+            d = np.linalg.norm(people - p, axis=1)
+            j = int(d.argmin())
+            if d[j] < 0.5:
+                hits.add(j)
+                position_errors.append(d[j])
+                velocity_errors.append(np.linalg.norm(np.array(o.frames["map"].velocity) - velocity[j]))
+            else:
+                false += 1
+        chances += sum(trackable)
+        found += sum(1 for j in hits if trackable[j])
+    median = lambda v: float(np.median(v)) if v else math.nan  # noqa: E731
+    return found / max(chances, 1), false / scans, median(position_errors), median(velocity_errors)
+
+
+def configurations() -> dict[str, BankConfig]:
+    default = BankConfig.lidar(bank_size=6)
+    return {
+        "paper_laserscan": BankConfig.paper_laserscan(bank_size=6),
+        "lidar (project default)": default,
+        "  without centre estimate": default.replace(position_estimate="surface"),
+        "  without shadow suppression": default.replace(shadow_suppression=False),
+        "  without ego compensation": default.replace(ego_compensation=False),
+        "  without width slack": default.replace(width_slack=0.0),
+    }
+
+
+def main() -> None:
+    scenes = {
+        "crossing 1.2 m at 2 m/s": crossing_scene,
+        "walker before a wall (shadow)": shadow_scene,
+        "driving 1 m/s, straight": lambda: driving_scene(ANGLES, speed=1.0, yaw_rate=0.0),
+        "driving 1 m/s, turning 1 rad/s": lambda: driving_scene(ANGLES, speed=1.0, yaw_rate=1.0),
+    }
+    for title, make in scenes.items():
+        print(title)
+        print(f"  {'configuration':32} {'detected':>9} {'false/scan':>11} {'pos err m':>10} {'vel err m/s':>12}")
+        for name, config in configurations().items():
+            rate, false, pos, vel = score(config, make())
+            print(f"  {name:32} {rate:9.2f} {false:11.2f} {pos:10.3f} {vel:12.3f}")
+        print()
+
+
+if __name__ == "__main__":
+    main()
