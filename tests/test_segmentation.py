@@ -17,7 +17,7 @@ def runs_of(ranges, geometry, edge=0.2, dmin=0.01, dmax=8.0):
     angles = geometry.angles()
     unit = np.stack((np.ones_like(angles), np.cos(angles), np.sin(angles)))
     seg = segment(np.asarray(ranges, dtype=float), geometry, unit, dist_min=dmin, dist_max=dmax, edge_max=edge)
-    return seg, [(int(row[0]), int(row[1]), int(row[2]), row[3]) for row in seg.rows]
+    return seg, [(int(row[0]), int(row[1]), int(row[2]), row[3]) for row in seg.table.tolist()]
 
 
 def test_sees_360_from_the_angles():
@@ -58,13 +58,13 @@ def test_run_rows_hold_the_sums_and_end_ranges():
     seg, _ = runs_of(ranges, FULL)
     angles = FULL.angles()
     beams = [10, 11, 0, 1, 2]
-    begin, end, length, mean, mid, sum_x, sum_y, range_begin, range_end = seg.rows[0]
+    begin, end, length, mean, mid, sum_x, sum_y, range_begin, range_end = seg.table[0].tolist()
     r = np.array(ranges)[beams]
     assert (begin, end, length, mid) == (10, 2, 5, 0)
     assert sum_x == pytest.approx(float((r * np.cos(angles[beams])).sum()))
     assert sum_y == pytest.approx(float((r * np.sin(angles[beams])).sum()))
     assert (range_begin, range_end) == (1.95, 2.1)
-    assert list(seg.length[:-1]) == [row[2] for row in seg.rows] and seg.length[-1] < 0
+    assert list(seg.length[:-1]) == list(seg.table[:, 2]) and seg.length[-1] < 0
 
 
 def test_a_full_ring_is_one_run():

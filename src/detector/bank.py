@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
-from detector import geometry
 from detector.confidence import ConfidenceFunction, PaperConfidence
 from detector.config import BankConfig, bank_size_for_rate
-from detector.frames import WORLD_FRAMES, relative_pose, validate_poses
+from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import FrameColumns, MovingObjectArray
+from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows
 from detector.segmentation import ScanGeometry, Segments, segment
 from detector.tracking import NO_PARENT, compensated_seeds, follow, link_to_previous
 
@@ -26,6 +26,7 @@ _STILL = 1e-6  # below this relative motion (m, rad) the sensor is taken as not 
 # Exact for the paper's surface position; for centres it leaves room for a surface point that
 # moves slower than the centre (an object crossing close by).
 _PREFILTER = {"surface": 1.0, "centre": 0.5}
+_STILL_POSE = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,7 @@ class _Slot:
 
     stamp: float
     segments: Segments
-    poses: dict[str, np.ndarray]
+    poses: dict[str, Pose2D]
     parent: np.ndarray
 
 
@@ -92,7 +93,6 @@ class Bank:
             raise TypeError("confidence must be callable: fn(obj, config, dt, width_old, transform_ok)")
         self.angles = self.geometry.angles()
         self._unit = np.stack((np.ones(n_points), np.cos(self.angles), np.sin(self.angles)))
-        self._cos, self._sin = self._unit[1].tolist(), self._unit[2].tolist()
         self._step = abs(self.geometry.angle_increment)
         self._dist_min = max(self.config.th_dist_min, self.range_min)
         self._dist_max = min(self.config.th_dist_max, self.range_max)
@@ -261,7 +261,7 @@ class Bank:
         self._slots = deque(self._slots, maxlen=self._size)
 
     # -------------------------------------------------------------- tracking
-    def _link(self, segments: Segments, poses: dict[str, np.ndarray], previous: _Slot) -> np.ndarray:
+    def _link(self, segments: Segments, poses: dict[str, Pose2D], previous: _Slot) -> np.ndarray:
         cfg = self.config
         seeds = expected = None
         if cfg.ego_compensation:
@@ -275,12 +275,12 @@ class Bank:
         )
 
     @staticmethod
-    def _motion(older: dict[str, np.ndarray], newer: dict[str, np.ndarray]) -> np.ndarray | None:
+    def _motion(older: dict[str, Pose2D], newer: dict[str, Pose2D]) -> Pose2D | None:
         """The newer sensor pose in the older sensor frame, from a world frame both scans have."""
         for frame in WORLD_FRAMES:
             if frame in older and frame in newer:
                 rel = relative_pose(older[frame], newer[frame])
-                return rel if np.abs(rel).max() > _STILL else None
+                return rel if max(abs(rel[0]), abs(rel[1]), abs(rel[2])) > _STILL else None
         return None
 
     # ------------------------------------------------------------- reporting
@@ -296,120 +296,50 @@ class Bank:
         cfg = self.config
         dt = newest.stamp - oldest.stamp
         names = [self.sensor_frame] + [f for f in newest.poses if f in oldest.poses]
-        new_poses = [_pose_terms(newest.poses[f]) for f in names[1:]]
-        old_poses = [_pose_terms(oldest.poses[f]) for f in names[1:]]
-        world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), None)
-        rows = [
-            row
-            for run, old in zip(runs.tolist(), old_runs[runs].tolist())
-            if (row := self._object_row(new_seg.rows[run], old_seg.rows[old], new_poses, old_poses, world, dt, newest, oldest))
-        ]
-        if not rows:
+        world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), -1)
+        moved = self._motion(oldest.poses, newest.poses) if cfg.shadow_suppression else None
+        g = self.geometry
+        table = report_rows(
+            new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges,
+            self._unit[1], self._unit[2], _pose_rows(newest.poses, names), _pose_rows(oldest.poses, names),
+            world, dt, cfg.th_speed_min, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
+            cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
+            cfg.static_tolerance, cfg.static_fraction, np.array(moved or _STILL_POSE), moved is not None,
+            g.angle_min, g.angle_increment,
+        )
+        if not len(table):
             return self._empty()
-        table = np.array(rows)
         transform_ok = all(f in names for f in self.frames)
         batch = getattr(self.confidence, "batch", None)
         if batch is None:
             return self._with_user_confidence(table, names, newest.stamp, oldest.stamp, transform_ok)
-        confidence = self._checked_confidence(batch(table[:, 0], table[:, 1], table[:, 2], cfg, dt, transform_ok), len(rows))
+        confidence = self._checked_confidence(batch(table[:, 0], table[:, 1], table[:, 2], cfg, dt, transform_ok), len(table))
         reported = confidence >= cfg.th_conf_min
         if not reported.all():
             table, confidence = table[reported], confidence[reported]
             if not len(table):
                 return self._empty()
-        return self._array(table, names, newest.stamp, oldest.stamp, transform_ok).with_confidence(confidence)
-
-    def _object_row(
-        self,
-        new: list[float],
-        old: list[float],
-        new_poses: list[tuple[float, float, float, float]],
-        old_poses: list[tuple[float, float, float, float]],
-        world: int | None,
-        dt: float,
-        newest: _Slot,
-        oldest: _Slot,
-    ) -> list[float] | None:
-        """One tracked object's row of the report table, or ``None`` when it does not move.
-
-        Row: width, old width, mean range, begin, end and closest beam, old
-        position (sensor frame), then per frame (the sensor's first) position,
-        velocity and closest point.
-
-        ``new`` and ``old`` are its runs' rows (``segmentation.ROW``) in the newest and oldest scans.
-        """
-        cfg = self.config
-        cos, sin, step = self._cos, self._sin, self._step
-        begin, end, length, mean, mid, sum_x, sum_y, range_begin, range_end = new
-        o_begin, o_end, o_length, o_mean, o_mid, o_sum_x, o_sum_y, o_range_begin, o_range_end = old
-        px, py = mean * cos[int(mid)], mean * sin[int(mid)]
-        qx, qy = o_mean * cos[int(o_mid)], o_mean * sin[int(o_mid)]
-        threshold = cfg.th_speed_min * dt
-        if not _moves(px, py, qx, qy, world, new_poses, old_poses, threshold * _PREFILTER[cfg.position_estimate]):
-            return None
-        if cfg.position_estimate == "centre":
-            cx, cy, ox, oy = sum_x / length, sum_y / length, o_sum_x / o_length, o_sum_y / o_length
-            # One radius for both ends: a radius measured in beams jumps by a beam from scan to scan.
-            radius = 0.5 * (
-                geometry.circle_radius(cx, cy, length, step, cfg.radius_max)
-                + geometry.circle_radius(ox, oy, o_length, step, cfg.radius_max)
-            )
-            px, py = geometry.circle_centre(cx, cy, radius)
-            qx, qy = geometry.circle_centre(ox, oy, radius)
-            if not _moves(px, py, qx, qy, world, new_poses, old_poses, threshold):
-                return None
-        b, e, ob, oe = int(begin), int(end), int(o_begin), int(o_end)
-        if cfg.shadow_suppression and self._shadow(newest, oldest, b, e, int(length), ob, oe):
-            return None
-        closest = geometry.closest_beam(newest.segments.ranges, b, int(length))
-        r_closest = float(newest.segments.ranges[closest])
-        kx, ky = r_closest * cos[closest], r_closest * sin[closest]
-        row = [
-            geometry.seen_width(range_begin, range_end, length, step),
-            geometry.seen_width(o_range_begin, o_range_end, o_length, step),
-            mean, b, e, closest, qx, qy,
-            px, py, (px - qx) / dt, (py - qy) / dt, kx, ky,
-        ]
-        for (x, y, c, s), (x0, y0, c0, s0) in zip(new_poses, old_poses):
-            fx, fy = c * px - s * py + x, s * px + c * py + y
-            gx, gy = c0 * qx - s0 * qy + x0, s0 * qx + c0 * qy + y0
-            row += (fx, fy, (fx - gx) / dt, (fy - gy) / dt, c * kx - s * ky + x, s * kx + c * ky + y)
-        return row
-
-    def _shadow(self, newest: _Slot, oldest: _Slot, begin: int, end: int, length: int, o_begin: int, o_end: int) -> bool:
-        """Whether the run's apparent motion comes from a changing occlusion of a static surface.
-
-        A run with an end hidden by something nearer (in the newest or oldest
-        scan) whose beams mostly kept their ranges is a static surface whose
-        visible part changed.
-        """
-        cfg = self.config
-        wraps = self.geometry.sees_360
-        new_r, old_r = newest.segments.ranges, oldest.segments.ranges
-        if not (
-            geometry.occluded(new_r, begin, end, cfg.th_edge_max, wraps)
-            or geometry.occluded(old_r, o_begin, o_end, cfg.th_edge_max, wraps)
-        ):
-            return False
-        moved = self._motion(oldest.poses, newest.poses)
-        n = self.geometry.n_points
-        beams = slice(begin, begin + length) if begin + length <= n else (begin + np.arange(length)) % n
-        share = geometry.static_share(new_r[beams], old_r, beams, self._unit, moved, self.geometry, cfg.static_tolerance)
-        return share >= cfg.static_fraction
+        return self._array(table, names, newest.stamp, oldest.stamp, transform_ok, confidence)
 
     def _array(
-        self, table: np.ndarray, names: list[str], stamp: float, stamp_old: float, transform_ok: bool
+        self,
+        table: np.ndarray,
+        names: list[str],
+        stamp: float,
+        stamp_old: float,
+        transform_ok: bool,
+        confidence: np.ndarray | None = None,
     ) -> MovingObjectArray:
-        """The MovingObjectArray of the objects whose rows (see :meth:`_object_row`) make ``table``."""
+        """The MovingObjectArray of the objects whose rows (see :mod:`detector.reporting`) make ``table``."""
         begin = table[:, 3].astype(np.intp)
         end = table[:, 4].astype(np.intp)
         closest = table[:, 5].astype(np.intp)
         ranges = self._slots[-1].segments.ranges
         angles = self.angles
-        frames = {
-            name: FrameColumns(table[:, 8 + 6 * i : 10 + 6 * i], table[:, 10 + 6 * i : 12 + 6 * i], table[:, 12 + 6 * i : 14 + 6 * i])
-            for i, name in enumerate(names)
-        }
+        frames = {}
+        for i, name in enumerate(names):
+            col = FIXED_COLUMNS + FRAME_COLUMNS * i
+            frames[name] = FrameColumns(table[:, col : col + 2], table[:, col + 2 : col + 4], table[:, col + 4 : col + 6])
         return MovingObjectArray(
             stamp=stamp,
             stamp_old=stamp_old,
@@ -424,10 +354,10 @@ class Bank:
             distance=table[:, 2],
             closest_distance=ranges[closest],
             angle_for_closest_distance=angles[closest],
-            confidence=np.zeros(table.shape[0]),
+            confidence=np.zeros(table.shape[0]) if confidence is None else confidence,
             width_old=table[:, 1],
             positions_old=table[:, 6:8],
-            beams=np.stack((begin, end), axis=1),
+            beams=table[:, 3:5].astype(np.intp),
             transform_ok=transform_ok,
         )
 
@@ -453,32 +383,13 @@ class Bank:
         return values
 
 
-def _pose_terms(pose: np.ndarray) -> tuple[float, float, float, float]:
-    """(x, y, cos yaw, sin yaw) of a pose, as Python numbers."""
-    x, y, yaw = pose.tolist()
-    return x, y, math.cos(yaw), math.sin(yaw)
-
-
-def _moves(
-    px: float,
-    py: float,
-    qx: float,
-    qy: float,
-    world: int | None,
-    new_poses: list[tuple[float, float, float, float]],
-    old_poses: list[tuple[float, float, float, float]],
-    distance: float,
-) -> bool:
-    """Whether the point went from q (oldest scan) to p (newest) over at least ``distance`` in the world frame.
-
-    ``world`` indexes the poses of the world-fixed frame; ``None``: judge in the sensor frame.
-    """
-    if world is not None:
-        x, y, c, s = new_poses[world]
-        px, py = c * px - s * py + x, s * px + c * py + y
-        x, y, c, s = old_poses[world]
-        qx, qy = c * qx - s * qy + x, s * qx + c * qy + y
-    return math.hypot(px - qx, py - qy) >= distance
+def _pose_rows(poses: dict[str, Pose2D], names: list[str]) -> np.ndarray:
+    """(F, 4) rows of x, y, cos yaw, sin yaw of the posed frames among ``names`` (after the sensor's)."""
+    rows = np.empty((len(names) - 1, 4))
+    for i, name in enumerate(names[1:]):
+        x, y, yaw = poses[name]
+        rows[i] = (x, y, math.cos(yaw), math.sin(yaw))
+    return rows
 
 
 def _checked_geometry(angle_min: float, angle_increment: float, n_points: int) -> ScanGeometry:

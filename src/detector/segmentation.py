@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from detector.compile import COMPILED, njit
+
 
 @dataclass(frozen=True)
 class ScanGeometry:
@@ -55,8 +57,7 @@ class Segments:
     index, -1 for an invalid beam). Per run, as arrays with one extra sentinel
     entry at the end that fails every tracking test (so that a label of -1
     indexes it): ``length``, ``mean`` (mean range) and ``mid`` (middle beam).
-    ``rows`` holds each run's :data:`ROW` as Python numbers, for the per-object
-    work of reporting.
+    ``table`` holds each run's :data:`ROW`, one row per run (no sentinel).
     """
 
     ranges: np.ndarray
@@ -65,12 +66,12 @@ class Segments:
     length: np.ndarray
     mean: np.ndarray
     mid: np.ndarray
-    rows: list[list[float]]
+    table: np.ndarray
 
     @property
     def count(self) -> int:
         """Number of runs (without the sentinel)."""
-        return len(self.rows)
+        return int(self.table.shape[0])
 
 
 ROW = ("begin", "end", "length", "mean", "mid", "sum_x", "sum_y", "range_begin", "range_end")
@@ -90,6 +91,24 @@ def segment(
     edge_max: float,
 ) -> Segments:
     """Split ``ranges`` (no return = +inf) into runs; ``unit`` is ``[ones, cos, sin]`` of the beam angles."""
+    if COMPILED:
+        valid, labels, table = _segment_loop(ranges, unit[1], unit[2], dist_min, dist_max, edge_max, geometry.sees_360)
+    else:
+        valid, labels, table = _segment_arrays(ranges, geometry, unit, dist_min, dist_max, edge_max)
+    count = table.shape[0]
+    columns = np.empty((3, count + 1))
+    columns[:, :count] = table[:, 2:5].T
+    columns[:, count] = (_SENTINEL_LENGTH, np.nan, 0)
+    return Segments(
+        ranges, valid, labels,
+        length=columns[0].astype(np.intp), mean=columns[1], mid=columns[2].astype(np.intp), table=table,
+    )
+
+
+def _segment_arrays(
+    ranges: np.ndarray, geometry: ScanGeometry, unit: np.ndarray, dist_min: float, dist_max: float, edge_max: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Valid beams, labels and run table, with whole-array operations."""
     n = geometry.n_points
     valid = (ranges >= dist_min) & (ranges <= dist_max)
     with np.errstate(invalid="ignore"):  # inf - inf between two no-returns: no link
@@ -102,8 +121,7 @@ def segment(
     count = begin.size
     labels = np.full(n, -1, dtype=np.intp)
     if count == 0:
-        empty = np.array([_SENTINEL_LENGTH])
-        return Segments(ranges, valid, labels, empty, np.array([np.nan]), np.zeros(1, dtype=np.intp), [])
+        return valid, labels, np.zeros((0, len(ROW)))
     end = (valid & cut[1:]).nonzero()[0]
     length = end - begin + 1
     labels[valid] = np.arange(count).repeat(length)
@@ -128,11 +146,49 @@ def segment(
         table = table[:count]
     table[:, 3] /= table[:, 2]
     table[:, 4] = (table[:, 0] + (table[:, 2] - 1) // 2) % n
-    columns = np.empty((3, count + 1))
-    columns[:, :count] = table[:, 2:5].T
-    columns[:, count] = (_SENTINEL_LENGTH, np.nan, 0)
-    return Segments(
-        ranges, valid, labels,
-        length=columns[0].astype(np.intp), mean=columns[1], mid=columns[2].astype(np.intp),
-        rows=table.tolist(),
-    )
+    return valid, labels, table
+
+
+@njit
+def _segment_loop(
+    ranges: np.ndarray, cos: np.ndarray, sin: np.ndarray, dist_min: float, dist_max: float, edge_max: float,
+    wraps: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Valid beams, labels and run table, in one pass over the beams (what numba compiles)."""
+    n = ranges.shape[0]
+    valid = np.empty(n, dtype=np.bool_)
+    labels = np.full(n, -1, dtype=np.intp)
+    table = np.empty((n, 9))
+    run = -1
+    for i in range(n):
+        r = ranges[i]
+        valid[i] = dist_min <= r <= dist_max
+        if not valid[i]:
+            continue
+        if i > 0 and valid[i - 1] and abs(r - ranges[i - 1]) <= edge_max:
+            row = table[run]
+            row[1], row[2], row[3], row[8] = i, row[2] + 1, row[3] + r, r
+            row[5] += r * cos[i]
+            row[6] += r * sin[i]
+        else:
+            run += 1
+            row = table[run]
+            row[0], row[1], row[2], row[3], row[4] = i, i, 1, r, 0
+            row[5], row[6], row[7], row[8] = r * cos[i], r * sin[i], r, r
+        labels[i] = run
+    count = run + 1
+    if count >= 2 and wraps and valid[0] and valid[n - 1] and abs(ranges[0] - ranges[n - 1]) <= edge_max:
+        # The run at the low end continues from the high end: merge the last run into the first.
+        count -= 1
+        last = table[count]
+        for i in range(int(last[0]), n):
+            labels[i] = 0
+        first = table[0]
+        first[0], first[2], first[3], first[7] = last[0], first[2] + last[2], first[3] + last[3], last[7]
+        first[5] += last[5]
+        first[6] += last[6]
+    for k in range(count):
+        row = table[k]
+        row[3] /= row[2]
+        row[4] = (row[0] + (row[2] - 1) // 2) % n
+    return valid, labels, table[:count].copy()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from detector.compile import COMPILED, njit
 from detector.segmentation import ScanGeometry, Segments
 
 NO_PARENT = -1
@@ -38,6 +39,9 @@ def link_to_previous(
     if seeds is None:
         seeds = new.mid[:-1]
         expected_range = new.mean[:-1]
+    if COMPILED:
+        return _link_loop(seeds, expected_range, new.length, previous.labels, previous.length, previous.mean,
+                          pts_min, width_max, dist_delta_max)
     parent = previous.labels[seeds]
     parent[seeds < 0] = -1
     length = new.length[:-1]
@@ -46,6 +50,26 @@ def link_to_previous(
     ok &= np.abs(old_length - length) <= width_max
     ok &= np.abs(previous.mean[parent] - expected_range) <= dist_delta_max
     return np.append(np.where(ok, parent, NO_PARENT), NO_PARENT)
+
+
+@njit
+def _link_loop(
+    seeds: np.ndarray, expected: np.ndarray, length: np.ndarray, labels: np.ndarray, old_length: np.ndarray,
+    old_mean: np.ndarray, pts_min: int, width_max: int, dist_delta_max: float,
+) -> np.ndarray:
+    """``link_to_previous`` as one loop over the runs (what numba compiles)."""
+    count = seeds.shape[0]
+    parent = np.full(count + 1, -1, dtype=np.intp)
+    for k in range(count):
+        seed = seeds[k]
+        if seed < 0 or length[k] < pts_min:
+            continue
+        p = labels[seed]
+        if p < 0 or old_length[p] < pts_min or abs(old_length[p] - length[k]) > width_max:
+            continue
+        if abs(old_mean[p] - expected[k]) <= dist_delta_max:
+            parent[k] = p
+    return parent
 
 
 def follow(parents: list[np.ndarray], runs: np.ndarray) -> np.ndarray:
@@ -60,7 +84,7 @@ def follow(parents: list[np.ndarray], runs: np.ndarray) -> np.ndarray:
 
 def compensated_seeds(
     new: Segments,
-    relative_pose: np.ndarray,
+    relative_pose: tuple[float, float, float],
     geometry: ScanGeometry,
     unit: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,214 @@
+"""The per-object work of a report: from two runs (newest and oldest scan) to an object's row.
+
+Each tracked object has a run in the newest scan and one in the oldest. For
+every such pair :func:`report_rows` decides whether the object moves and, if
+it does, computes its geometry and its state in every posed frame. It is one
+loop over objects on plain numbers: compiled with numba when numba is
+installed (see :mod:`detector.compile`), plain Python otherwise.
+
+Row of the output table, per object: width, old width, mean range, begin,
+end and closest beam, old position (sensor frame), then for the sensor frame
+and each posed frame: position, velocity and closest point.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from detector.compile import njit
+
+# Columns of a segmentation table row (see detector.segmentation.ROW).
+BEGIN, END, LENGTH, MEAN, MID, SUM_X, SUM_Y, RANGE_BEGIN, RANGE_END = range(9)
+FIXED_COLUMNS = 8
+FRAME_COLUMNS = 6
+
+
+@njit
+def seen_width(range_begin: float, range_end: float, length: float, step: float) -> float:
+    """Law of cosines between a run's end beams, over ``length - 1`` beam gaps of ``step`` rad."""
+    span = (length - 1.0) * step
+    squared = range_begin * range_begin + range_end * range_end - 2.0 * range_begin * range_end * math.cos(span)
+    return math.sqrt(max(squared, 0.0))
+
+
+@njit
+def shortfall(sin_p: float) -> float:
+    """(D - centroid distance) / D for a circle subtending half angle p (t = pi/2 - p)."""
+    t = math.acos(min(max(sin_p, 0.0), 1.0))
+    return 0.5 * sin_p * (sin_p + t / max(math.sin(t), 1e-9))
+
+
+@njit
+def circle_radius(cx: float, cy: float, length: float, step: float, radius_max: float) -> float:
+    """Radius of the circle that a run of ``length`` beams with centroid (cx, cy) would be.
+
+    A circle of radius R at distance D subtends a half angle p with
+    ``sin p = R/D``; the run's angular extent is about one beam gap wider than
+    its end beams' (half a gap each side), so ``p = length * step / 2``.
+    """
+    sin_p = math.sin(min(0.5 * step * length, 0.5 * math.pi - 1e-6))
+    distance = math.hypot(cx, cy) / (1.0 - shortfall(sin_p))
+    return min(distance * sin_p, radius_max)
+
+
+@njit
+def circle_centre(cx: float, cy: float, radius: float) -> tuple[float, float]:
+    """Centre of a circle of ``radius`` whose visible arc has its centroid at (cx, cy).
+
+    The circle shows an arc of half angle ``t`` with ``cos t = R/D`` about its
+    centre; beams sample it about evenly across, which puts the centroid
+    ``R/2 (cos t + t/sin t)`` short of the centre, along the bearing.
+    """
+    c = max(math.hypot(cx, cy), 1e-9)
+    distance = c + 0.8 * radius
+    for _ in range(2):  # fixed point of D = c + D * shortfall(R/D): two steps reach millimetres
+        distance = c + distance * shortfall(min(radius / distance, 1.0))
+    scale = distance / c
+    return cx * scale, cy * scale
+
+
+@njit
+def moves(px: float, py: float, qx: float, qy: float, world: int,
+          new_poses: np.ndarray, old_poses: np.ndarray, distance: float) -> bool:
+    """Whether the point went from q (oldest scan) to p (newest) over at least ``distance``.
+
+    Judged in the posed frame ``world`` (rows x, y, cos, sin of the poses), or
+    in the sensor frame when ``world`` is -1.
+    """
+    if world >= 0:
+        x, y, c, s = new_poses[world, 0], new_poses[world, 1], new_poses[world, 2], new_poses[world, 3]
+        px, py = c * px - s * py + x, s * px + c * py + y
+        x, y, c, s = old_poses[world, 0], old_poses[world, 1], old_poses[world, 2], old_poses[world, 3]
+        qx, qy = c * qx - s * qy + x, s * qx + c * qy + y
+    return math.hypot(px - qx, py - qy) >= distance
+
+
+@njit
+def occluded(ranges: np.ndarray, begin: int, end: int, edge_max: float, wraps: bool) -> bool:
+    """Whether a run's end beam borders a nearer return: something in front hides part of it."""
+    n = ranges.shape[0]
+    before, after = begin - 1, end + 1
+    if wraps:
+        before, after = before % n, after % n
+    if 0 <= before < n and ranges[before] < ranges[begin] - edge_max:
+        return True
+    return 0 <= after < n and ranges[after] < ranges[end] - edge_max
+
+
+@njit
+def beam_of(bearing: float, angle_min: float, increment: float, n: int, full_circle: bool) -> int:
+    """Nearest beam index of a bearing (rad), or -1 when it is out of view."""
+    steps = (bearing - angle_min) / increment
+    if full_circle:
+        return int(round(steps)) % n
+    turn = 2.0 * math.pi / abs(increment)
+    middle = 0.5 * (n - 1)
+    steps -= round((steps - middle) / turn) * turn
+    index = int(round(steps))
+    return index if 0 <= index < n else -1
+
+
+@njit
+def static_share(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, cos: np.ndarray, sin: np.ndarray,
+                 moved: np.ndarray, has_moved: bool, angle_min: float, increment: float, full_circle: bool,
+                 tolerance: float) -> float:
+    """Share of a run's beams whose ranges a static surface would also give in the oldest scan.
+
+    ``moved`` is the newest sensor pose in the oldest sensor frame; with
+    ``has_moved`` the oldest scan is read where it saw the newest beams' points.
+    """
+    n = new_r.shape[0]
+    c, s = math.cos(moved[2]), math.sin(moved[2])
+    same = 0
+    for k in range(length):
+        beam = (begin + k) % n
+        r = new_r[beam]
+        if has_moved:
+            x, y = r * cos[beam], r * sin[beam]
+            px, py = c * x - s * y + moved[0], s * x + c * y + moved[1]
+            old_beam = beam_of(math.atan2(py, px), angle_min, increment, n, full_circle)
+            expected = math.hypot(px, py)
+            observed = old_r[old_beam] if old_beam >= 0 else math.inf
+        else:
+            expected, observed = r, old_r[beam]
+        if abs(expected - observed) <= tolerance:
+            same += 1
+    return same / length
+
+
+@njit
+def closest_beam(ranges: np.ndarray, begin: int, length: int) -> int:
+    """The first beam at the smallest range of the run of ``length`` beams from ``begin`` (may wrap)."""
+    n = ranges.shape[0]
+    best, best_range = begin, ranges[begin]
+    for k in range(1, length):
+        beam = (begin + k) % n
+        if ranges[beam] < best_range:
+            best, best_range = beam, ranges[beam]
+    return best
+
+
+@njit
+def report_rows(
+    new_table: np.ndarray, old_table: np.ndarray, runs: np.ndarray, old_runs: np.ndarray,
+    new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+    new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float,
+    speed_min: float, prefilter: float, centre: bool, radius_max: float, step: float,
+    shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float, static_fraction: float,
+    moved: np.ndarray, has_moved: bool, angle_min: float, increment: float,
+) -> np.ndarray:
+    """Rows (see the module's docstring) of the tracked objects that move.
+
+    ``runs`` / ``old_runs`` index the newest / oldest segmentation tables; the
+    poses are (F, 4) rows of x, y, cos, sin for the posed frames.
+    """
+    frames = new_poses.shape[0]
+    out = np.empty((runs.shape[0], FIXED_COLUMNS + FRAME_COLUMNS * (frames + 1)))
+    count = 0
+    threshold = speed_min * dt
+    for i in range(runs.shape[0]):
+        new, old = new_table[runs[i]], old_table[old_runs[i]]
+        mid, o_mid = int(new[MID]), int(old[MID])
+        px, py = new[MEAN] * cos[mid], new[MEAN] * sin[mid]
+        qx, qy = old[MEAN] * cos[o_mid], old[MEAN] * sin[o_mid]
+        if not moves(px, py, qx, qy, world, new_poses, old_poses, threshold * prefilter):
+            continue
+        length, o_length = new[LENGTH], old[LENGTH]
+        if centre:
+            cx, cy = new[SUM_X] / length, new[SUM_Y] / length
+            ox, oy = old[SUM_X] / o_length, old[SUM_Y] / o_length
+            # One radius for both ends: a radius measured in beams jumps by a beam from scan to scan.
+            radius = 0.5 * (circle_radius(cx, cy, length, step, radius_max)
+                            + circle_radius(ox, oy, o_length, step, radius_max))
+            px, py = circle_centre(cx, cy, radius)
+            qx, qy = circle_centre(ox, oy, radius)
+            if not moves(px, py, qx, qy, world, new_poses, old_poses, threshold):
+                continue
+        begin, end = int(new[BEGIN]), int(new[END])
+        if shadow and (occluded(new_r, begin, end, edge_max, full_circle)
+                       or occluded(old_r, int(old[BEGIN]), int(old[END]), edge_max, full_circle)):
+            share = static_share(new_r, old_r, begin, int(length), cos, sin, moved, has_moved,
+                                 angle_min, increment, full_circle, static_tolerance)
+            if share >= static_fraction:
+                continue
+        closest = closest_beam(new_r, begin, int(length))
+        kx, ky = new_r[closest] * cos[closest], new_r[closest] * sin[closest]
+        row = out[count]
+        row[0] = seen_width(new[RANGE_BEGIN], new[RANGE_END], length, step)
+        row[1] = seen_width(old[RANGE_BEGIN], old[RANGE_END], o_length, step)
+        row[2], row[3], row[4], row[5], row[6], row[7] = new[MEAN], begin, end, closest, qx, qy
+        col = FIXED_COLUMNS
+        row[col], row[col + 1], row[col + 2], row[col + 3] = px, py, (px - qx) / dt, (py - qy) / dt
+        row[col + 4], row[col + 5] = kx, ky
+        for f in range(frames):
+            x, y, c, s = new_poses[f, 0], new_poses[f, 1], new_poses[f, 2], new_poses[f, 3]
+            x0, y0, c0, s0 = old_poses[f, 0], old_poses[f, 1], old_poses[f, 2], old_poses[f, 3]
+            fx, fy = c * px - s * py + x, s * px + c * py + y
+            gx, gy = c0 * qx - s0 * qy + x0, s0 * qx + c0 * qy + y0
+            col += FRAME_COLUMNS
+            row[col], row[col + 1], row[col + 2], row[col + 3] = fx, fy, (fx - gx) / dt, (fy - gy) / dt
+            row[col + 4], row[col + 5] = c * kx - s * ky + x, s * kx + c * ky + y
+        count += 1
+    return out[:count]

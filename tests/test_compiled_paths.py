@@ -1,0 +1,101 @@
+"""The loop kernels (compiled by numba when it is installed) against the whole-array versions."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from detector import segmentation, tracking
+from detector.compile import COMPILED
+from detector.segmentation import ScanGeometry
+
+
+def unit_of(geometry):
+    angles = geometry.angles()
+    return np.stack((np.ones_like(angles), np.cos(angles), np.sin(angles)))
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(st.one_of(st.floats(0.0, 9.0), st.just(math.inf)), min_size=3, max_size=60),
+    st.booleans(),
+)
+def test_segment_loop_matches_the_array_version(values, full):
+    n = len(values)
+    geometry = ScanGeometry(-math.pi, (2 * math.pi if full else math.pi) / n, n)
+    ranges = np.array(values)
+    unit = unit_of(geometry)
+    args = (0.01, 8.0, 0.2)
+    valid_a, labels_a, table_a = segmentation._segment_arrays(ranges, geometry, unit, *args)
+    valid_l, labels_l, table_l = segmentation._segment_loop(ranges, unit[1], unit[2], *args, geometry.sees_360)
+    assert np.array_equal(valid_a, valid_l)
+    assert np.array_equal(labels_a, labels_l)
+    assert np.allclose(table_a, table_l, rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_link_loop_matches_the_array_version(seed):
+    rng = np.random.default_rng(seed)
+    n = 90
+    geometry = ScanGeometry(-math.pi, 2 * math.pi / n, n)
+    unit = unit_of(geometry)
+
+    def segments(ranges):
+        return segmentation.segment(ranges, geometry, unit, dist_min=0.01, dist_max=8.0, edge_max=0.2)
+
+    base = np.repeat(rng.uniform(0.5, 7.5, 15), 6)
+    older, newer = segments(base), segments(np.roll(base + rng.normal(0, 0.05, n), rng.integers(0, 4)))
+    seeds, expected = newer.mid[:-1], newer.mean[:-1]
+    loop = tracking._link_loop(seeds, expected, newer.length, older.labels, older.length, older.mean, 4, 3, 0.4)
+    parent = older.labels[seeds]
+    ok = (newer.length[:-1] >= 4) & (older.length[parent] >= 4)
+    ok &= np.abs(older.length[parent] - newer.length[:-1]) <= 3
+    ok &= np.abs(older.mean[parent] - expected) <= 0.4
+    assert np.array_equal(loop[:-1], np.where(ok, parent, -1))
+    assert loop[-1] == -1
+
+
+def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path):
+    """Run one scene in two interpreters, the second with MOF_NO_NUMBA=1, and compare their JSON lines."""
+    script = tmp_path / "scene.py"
+    script.write_text(
+        "import math, sys\n"
+        "import numpy as np\n"
+        f"sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})\n"
+        "from scenes import driving_scene\n"
+        "from detector import Bank, BankConfig\n"
+        "from detector.compile import COMPILED\n"
+        "n = 360; step = 2 * math.pi / n; angles = -math.pi + step * np.arange(n)\n"
+        "bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0)\n"
+        "print(COMPILED)\n"
+        "for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=30):\n"
+        "    out = bank.add_scan(t, r, poses={'base_link': (0, 0, 0), 'odom': pose, 'map': pose})\n"
+        "    print(out.to_json())\n"
+    )
+
+    def run(no_numba):
+        env = dict(os.environ)
+        env.pop("MOF_NO_NUMBA", None)
+        if no_numba:
+            env["MOF_NO_NUMBA"] = "1"
+        result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, check=True)
+        first, *lines = result.stdout.splitlines()
+        return first == "True", [json.loads(line) for line in lines]
+
+    compiled, with_default = run(no_numba=False)
+    plain, without = run(no_numba=True)
+    assert compiled == COMPILED and not plain
+    assert sum(len(a["objects"]) for a in with_default) > 20
+    for a, b in zip(with_default, without, strict=True):
+        assert len(a["objects"]) == len(b["objects"])
+        for x, y in zip(a["objects"], b["objects"]):
+            assert np.allclose(x["frames"]["map"]["position"], y["frames"]["map"]["position"], atol=1e-9)
+            assert np.allclose(x["frames"]["map"]["velocity"], y["frames"]["map"]["velocity"], atol=1e-9)
+            assert math.isclose(x["confidence"], y["confidence"], abs_tol=1e-9)
