@@ -95,8 +95,8 @@ def test_actions_are_clipped_and_bad_ones_raise():
     assert discrete._episode.world.robot_velocity[0] > 0
 
 
-def _rollout(seed, steps=40, **config):
-    env = gym.make("mof_env/Navigation-v0", **config)
+def _rollout(seed, steps=40, env_id="mof_env/Navigation-v0", **config):
+    env = gym.make(env_id, **config)
     env.action_space.seed(seed)
     out = [env.reset(seed=seed)]
     for _ in range(steps):
@@ -113,6 +113,11 @@ def test_same_seed_same_episode_bit_for_bit():
     assert data_equivalence(a, b, exact=True)
     c = _rollout(12, **config)
     assert not data_equivalence(a, c)
+
+
+def test_same_seed_same_crowd_episode():
+    a, b = _rollout(3, env_id="mof_env/CrowdNavCircle-v0"), _rollout(3, env_id="mof_env/CrowdNavCircle-v0")
+    assert data_equivalence(a, b, exact=True)
 
 
 def test_oracle_layout_in_the_paper_crossing_case():
@@ -192,7 +197,7 @@ def test_envs_pickle_and_restore_their_config():
 
 def test_async_vector_env_with_spawned_workers():
     envs = gym.make_vec("mof_env/Navigation-v0", num_envs=2, vectorization_mode="async",
-                        vector_kwargs={"context": "spawn"})
+                        vector_kwargs={"context": "spawn"}, render_mode="rgb_array", render_size=96)
     try:
         obs, _ = envs.reset(seed=[0, 1])
         assert obs.shape == (2, 52) and not np.array_equal(obs[0], obs[1])
@@ -200,5 +205,51 @@ def test_async_vector_env_with_spawned_workers():
             obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
         assert obs.shape == (2, 52) and reward.shape == (2,)
         assert len(info["truth"]) == 2
+        assert [image.shape for image in envs.render()] == [(96, 96, 3)] * 2
     finally:
         envs.close()
+
+
+def test_stable_baselines3_subproc_vec_env_with_spawn():
+    vec_env = pytest.importorskip("stable_baselines3.common.vec_env")
+    # A spawned worker starts a fresh interpreter: the "module:" prefix makes gym.make import (and so register) mof_env.
+    envs = vec_env.SubprocVecEnv([lambda: gym.make("mof_env:mof_env/Crossing-v0")] * 2, start_method="spawn")
+    try:
+        obs = envs.reset()
+        obs, rewards, dones, infos = envs.step(np.zeros((2, 2), dtype=np.float32))
+        assert obs.shape == (2, 52) and len(infos) == 2 and "rewards" in infos[0]
+    finally:
+        envs.close()
+
+
+def test_make_with_the_module_prefix_in_a_fresh_interpreter():
+    import subprocess
+    import sys
+
+    code = "import gymnasium as gym; e = gym.make('mof_env:mof_env/Office-v0'); print(e.reset(seed=0)[0].shape)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "(52,)"
+
+
+_DIGEST = """
+import hashlib, numpy as np, gymnasium as gym, mof_env
+env = gym.make("mof_env/Office-v0", camera={"enabled": True})
+obs, _ = env.reset(seed=21)
+digest = hashlib.sha256(obs.tobytes())
+for k in range(30):
+    obs, reward, *_ = env.step(np.array([np.sin(k), np.cos(k)], dtype=np.float32))
+    digest.update(obs.tobytes() + np.float64(reward).tobytes())
+print(digest.hexdigest())
+"""
+
+
+def test_episodes_are_identical_across_interpreters():
+    import subprocess
+    import sys
+
+    runs = [subprocess.run([sys.executable, "-c", _DIGEST], capture_output=True, text=True, timeout=120) for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr
+    local = {}
+    exec(compile(_DIGEST.replace("print(digest.hexdigest())", "result = digest.hexdigest()"), "digest", "exec"), local)
+    assert runs[0].stdout.strip() == runs[1].stdout.strip() == local["result"]

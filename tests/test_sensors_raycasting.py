@@ -116,6 +116,6 @@ def test_distant_segments_are_culled_without_changing_ranges():
 def test_raw_functions_report_inf_for_misses():
     with np.errstate(divide="ignore", invalid="ignore"):
         seg = Segments.from_endpoints(np.array([[[1.0, 1.0], [2.0, 1.0]]]))
-        behind = ray_segment_ranges(np.zeros(2), np.array([-1.0]), np.array([0.0]), seg.ax, seg.ay, seg.dx, seg.dy)
-        miss = ray_circle_ranges(np.zeros(2), np.array([0.0]), np.array([1.0]), np.array([[3.0, 0.0]]), np.array([0.5]))
+        behind = ray_segment_ranges(np.zeros(2), np.array([[-1.0], [0.0]]), seg.ax, seg.ay, seg.dx, seg.dy)
+        miss = ray_circle_ranges(np.zeros(2), np.array([[0.0], [1.0]]), np.array([[3.0, 0.0]]), np.array([0.5]))
     assert np.isinf(behind).all() and np.isinf(miss).all()
