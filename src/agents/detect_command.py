@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import sys
 import time
@@ -86,6 +87,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handle ``mof detect``; returns the exit status (1 on bad input, with the reason on stderr)."""
+    # On a recording, numba's start-up (~0.5 s, ~160 MB) costs more than its kernels save:
+    # run the detector's plain path unless MOF_NO_NUMBA is set (to "" for the compiled one).
+    os.environ.setdefault("MOF_NO_NUMBA", "1")
     try:
         configs = load_configs(args.config)
         projection = load_projection(args.cloud_projection)

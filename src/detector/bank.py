@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 from detector.confidence import ConfidenceFunction, PaperConfidence
+from detector.compile import COMPILED
 from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import FrameColumns, MovingObjectArray
@@ -299,10 +300,15 @@ class Bank:
         world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), -1)
         moved = self._motion(oldest.poses, newest.poses) if cfg.shadow_suppression else None
         g = self.geometry
-        table = report_rows(
+        data = [
             new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges,
             self._unit[1], self._unit[2], _pose_rows(newest.poses, names), _pose_rows(oldest.poses, names),
-            world, dt, cfg.th_speed_min, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
+        ]
+        if not COMPILED:
+            # Plain Python reads list items several times faster than array items.
+            data = [a.tolist() for a in data]
+        table = report_rows(
+            *data, world, dt, cfg.th_speed_min, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
             cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
             cfg.static_tolerance, cfg.static_fraction, np.array(moved or _STILL_POSE), moved is not None,
             g.angle_min, g.angle_increment,

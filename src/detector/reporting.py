@@ -78,9 +78,11 @@ def moves(px: float, py: float, qx: float, qy: float, world: int,
     in the sensor frame when ``world`` is -1.
     """
     if world >= 0:
-        x, y, c, s = new_poses[world, 0], new_poses[world, 1], new_poses[world, 2], new_poses[world, 3]
+        pose = new_poses[world]
+        x, y, c, s = pose[0], pose[1], pose[2], pose[3]
         px, py = c * px - s * py + x, s * px + c * py + y
-        x, y, c, s = old_poses[world, 0], old_poses[world, 1], old_poses[world, 2], old_poses[world, 3]
+        pose = old_poses[world]
+        x, y, c, s = pose[0], pose[1], pose[2], pose[3]
         qx, qy = c * qx - s * qy + x, s * qx + c * qy + y
     return math.hypot(px - qx, py - qy) >= distance
 
@@ -88,7 +90,7 @@ def moves(px: float, py: float, qx: float, qy: float, world: int,
 @njit
 def occluded(ranges: np.ndarray, begin: int, end: int, edge_max: float, wraps: bool) -> bool:
     """Whether a run's end beam borders a nearer return: something in front hides part of it."""
-    n = ranges.shape[0]
+    n = len(ranges)
     before, after = begin - 1, end + 1
     if wraps:
         before, after = before % n, after % n
@@ -119,7 +121,7 @@ def static_share(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, 
     ``moved`` is the newest sensor pose in the oldest sensor frame; with
     ``has_moved`` the oldest scan is read where it saw the newest beams' points.
     """
-    n = new_r.shape[0]
+    n = len(new_r)
     c, s = math.cos(moved[2]), math.sin(moved[2])
     same = 0
     for k in range(length):
@@ -141,7 +143,7 @@ def static_share(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, 
 @njit
 def closest_beam(ranges: np.ndarray, begin: int, length: int) -> int:
     """The first beam at the smallest range of the run of ``length`` beams from ``begin`` (may wrap)."""
-    n = ranges.shape[0]
+    n = len(ranges)
     best, best_range = begin, ranges[begin]
     for k in range(1, length):
         beam = (begin + k) % n
@@ -162,13 +164,14 @@ def report_rows(
     """Rows (see the module's docstring) of the tracked objects that move.
 
     ``runs`` / ``old_runs`` index the newest / oldest segmentation tables; the
-    poses are (F, 4) rows of x, y, cos, sin for the posed frames.
+    poses are (F, 4) rows of x, y, cos, sin for the posed frames. Compiled, it
+    takes arrays; plain, it is faster on the same data as nested lists.
     """
-    frames = new_poses.shape[0]
-    out = np.empty((runs.shape[0], FIXED_COLUMNS + FRAME_COLUMNS * (frames + 1)))
+    frames = len(new_poses)
+    out = np.empty((len(runs), FIXED_COLUMNS + FRAME_COLUMNS * (frames + 1)))
     count = 0
     threshold = speed_min * dt
-    for i in range(runs.shape[0]):
+    for i in range(len(runs)):
         new, old = new_table[runs[i]], old_table[old_runs[i]]
         mid, o_mid = int(new[MID]), int(old[MID])
         px, py = new[MEAN] * cos[mid], new[MEAN] * sin[mid]
@@ -203,8 +206,9 @@ def report_rows(
         row[col], row[col + 1], row[col + 2], row[col + 3] = px, py, (px - qx) / dt, (py - qy) / dt
         row[col + 4], row[col + 5] = kx, ky
         for f in range(frames):
-            x, y, c, s = new_poses[f, 0], new_poses[f, 1], new_poses[f, 2], new_poses[f, 3]
-            x0, y0, c0, s0 = old_poses[f, 0], old_poses[f, 1], old_poses[f, 2], old_poses[f, 3]
+            pose, pose0 = new_poses[f], old_poses[f]
+            x, y, c, s = pose[0], pose[1], pose[2], pose[3]
+            x0, y0, c0, s0 = pose0[0], pose0[1], pose0[2], pose0[3]
             fx, fy = c * px - s * py + x, s * px + c * py + y
             gx, gy = c0 * qx - s0 * qy + x0, s0 * qx + c0 * qy + y0
             col += FRAME_COLUMNS
