@@ -27,7 +27,7 @@ import numpy as np
 from detector import Bank, BankConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from scenes import driving_scene, room_walls, scan, visible  # noqa: E402
+from scenes import driving_scene, room_walls, scan, score_scene, visible  # noqa: E402
 
 N = 360
 STEP = 2 * math.pi / N
@@ -60,30 +60,7 @@ def shadow_scene(seed: int = 3):
 
 def score(config: BankConfig, scene) -> tuple[float, float, float, float]:
     bank = Bank(config, angle_min=-math.pi, angle_increment=STEP, n_points=N, range_max=8.0)
-    history, found, chances, false, scans = [], 0, 0, 0, 0
-    position_errors, velocity_errors = [], []
-    for t, ranges, pose, people, velocity, seen in scene:
-        history.append(seen)
-        out = bank.add_scan(t, ranges, poses={"base_link": STILL, "odom": pose, "map": pose})
-        if not bank.ready:
-            continue
-        scans += 1
-        trackable = [all(h[j] for h in history[-bank.size:]) for j in range(len(people))]
-        hits = set()
-        for o in out:
-            p = np.array(o.frames["map"].position)
-            d = np.linalg.norm(people - p, axis=1)
-            j = int(d.argmin())
-            if d[j] < 0.5:
-                hits.add(j)
-                position_errors.append(d[j])
-                velocity_errors.append(np.linalg.norm(np.array(o.frames["map"].velocity) - velocity[j]))
-            else:
-                false += 1
-        chances += sum(trackable)
-        found += sum(1 for j in hits if trackable[j])
-    median = lambda v: float(np.median(v)) if v else math.nan  # noqa: E731
-    return found / max(chances, 1), false / scans, median(position_errors), median(velocity_errors)
+    return score_scene(bank, scene)
 
 
 def configurations() -> dict[str, BankConfig]:

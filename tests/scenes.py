@@ -84,3 +84,39 @@ def driving_scene(
         seen = [visible(pose, p, radius, ranges, angles) for p in people]
         ranges = ranges + rng.normal(0.0, noise, ranges.shape)
         yield t, ranges, pose, people, velocity, seen
+
+
+def score_scene(bank, scene, gate: float = 0.5) -> tuple[float, float, float, float]:
+    """Run a bank over a scene of ``(t, ranges, pose, people, velocities, seen)``; score it against the truth.
+
+    Returns the detection rate (share of scans after the bank filled in which
+    each person seen through the whole bank is reported within ``gate`` m),
+    false reports per scan, and the median errors of position (to the
+    person's centre) and velocity, in the map frame.
+    """
+    history, found, chances, false, scans = [], 0, 0, 0, 0
+    position_errors, velocity_errors = [], []
+    for t, ranges, pose, people, velocity, seen in scene:
+        history.append(seen)
+        out = bank.add_scan(t, ranges, poses={"base_link": (0.0, 0.0, 0.0), "odom": pose, "map": pose})
+        if not bank.ready:
+            continue
+        scans += 1
+        trackable = [all(h[j] for h in history[-bank.size:]) for j in range(len(people))]
+        hits = set()
+        for o in out:
+            d = np.linalg.norm(people - np.array(o.frames["map"].position), axis=1)
+            j = int(d.argmin())
+            if d[j] < gate:
+                hits.add(j)
+                position_errors.append(d[j])
+                velocity_errors.append(np.linalg.norm(np.array(o.frames["map"].velocity) - velocity[j]))
+            else:
+                false += 1
+        chances += sum(trackable)
+        found += sum(1 for j in hits if trackable[j])
+
+    def median(values: list[float]) -> float:
+        return float(np.median(values)) if values else float("nan")
+
+    return found / max(chances, 1), false / scans, median(position_errors), median(velocity_errors)

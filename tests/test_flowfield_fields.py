@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from flowfield import FlowFieldConfig, FlowFieldPlanner, GlobalPath, StaticMap
 from flowfield.fields import (
-    attraction, dipole_raw, keep_progress, khatib_repulsion, object_core, shape_dipole, tangential,
+    PairGeometry, attraction, dipole_raw, keep_progress, khatib_repulsion, object_clearance, object_core,
+    shape_dipole, tangential,
 )
 
 UNIT = FlowFieldConfig(dipole_rho=1.0, dipole_gamma=1.0)
@@ -177,14 +177,14 @@ def test_object_core_is_speed_independent_and_sweeps_ahead():
     cfg = FlowFieldConfig(object_radius=0.3, core_gain=1.5, core_influence=1.0, core_horizon=2.0)
     robot = np.array([[0.0, 0.0]])
     # stopped object 1.05 m away: gap = 1.05 - 0.3 - 0.25 = 0.5 -> 1.5 (1 - 0.5)^2 = 0.375, pushing -x
-    force, clearance = object_core(robot, np.array([[1.05, 0.0]]), np.zeros((1, 2)), 0.25, cfg)
+    force = object_core(robot, np.array([[1.05, 0.0]]), np.zeros((1, 2)), 0.25, cfg)
     np.testing.assert_allclose(force[0], [-0.375, 0.0])
-    np.testing.assert_allclose(clearance, [0.5])
     # an object 3 m to the side walking towards the robot's position at 1 m/s: its swept core
     # (2 s ahead) ends 1.05 m away, so the push is the same while the clearance is to its position
-    force, clearance = object_core(robot, np.array([[0.0, 3.05]]), np.array([[0.0, -1.0]]), 0.25, cfg)
+    walker = np.array([[0.0, 3.05]])
+    force = object_core(robot, walker, np.array([[0.0, -1.0]]), 0.25, cfg)
     np.testing.assert_allclose(force[0], [0.0, -0.375], atol=1e-12)
-    np.testing.assert_allclose(clearance, [2.5])
+    np.testing.assert_allclose(object_clearance(PairGeometry.of(robot, walker), 0.25, cfg), [2.5])
 
 
 def test_tangential_push_passes_head_on_on_the_right_and_crossers_behind():
@@ -197,12 +197,13 @@ def test_tangential_push_passes_head_on_on_the_right_and_crossers_behind():
     # object ahead crossing from left to right at 1 m/s: behind it is the robot's left
     crossing = tangential(points, att, back, robot_v, np.array([[2.0, 1.0]]), np.array([[0.0, -1.0]]), cfg)
     np.testing.assert_allclose(crossing, [[0.0, 0.8]], atol=1e-12)
-    left = tangential(points, att, back, robot_v, np.zeros((0, 2)), np.zeros((0, 2)), cfg.replace(pass_side="left"))
+    nobody = (np.zeros((0, 2)), np.zeros((0, 2)))
+    left = tangential(points, att, back, robot_v, *nobody, cfg.replace(pass_side="left"))
     np.testing.assert_allclose(left, [[0.0, 0.8]], atol=1e-12)
-    none = tangential(points, att, back, robot_v, np.zeros((0, 2)), np.zeros((0, 2)), cfg.replace(pass_side="none"))
+    none = tangential(points, att, back, robot_v, *nobody, cfg.replace(pass_side="none"))
     assert np.allclose(none, 0.0)
     # repulsion that does not oppose the attraction needs no side
-    aside = tangential(points, att, np.array([[0.0, 0.7]]), robot_v, np.zeros((0, 2)), np.zeros((0, 2)), cfg)
+    aside = tangential(points, att, np.array([[0.0, 0.7]]), robot_v, *nobody, cfg)
     assert np.allclose(aside, 0.0)
 
 

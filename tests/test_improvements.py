@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from detector import Bank, BankConfig
-from scenes import driving_scene, room_walls, scan
+from scenes import driving_scene, room_walls, scan, score_scene
 
 N = 360
 STEP = 2 * math.pi / N
@@ -18,29 +18,9 @@ def bank(config):
 
 
 def score_driving(config, yaw_rate):
-    """Detection rate of people seen through the whole bank, false reports per scan, median velocity error."""
-    b = bank(config)
-    seen_history, found, chances, false, scans, errors = [], 0, 0, 0, 0, []
-    for t, ranges, pose, people, velocity, seen in driving_scene(ANGLES, speed=1.0, yaw_rate=yaw_rate):
-        seen_history.append(seen)
-        out = b.add_scan(t, ranges, poses={"odom": pose, "map": pose, "base_link": (0.0, 0.0, 0.0)})
-        if not b.ready:
-            continue
-        scans += 1
-        trackable = [all(h[j] for h in seen_history[-b.size:]) for j in range(len(people))]
-        hits = set()
-        for o in out:
-            p = np.array(o.frames["map"].position)
-            d = np.linalg.norm(people - p, axis=1)
-            j = int(d.argmin())
-            if d[j] < 0.5:
-                hits.add(j)
-                errors.append(np.linalg.norm(np.array(o.frames["map"].velocity) - velocity[j]))
-            else:
-                false += 1
-        chances += sum(trackable)
-        found += sum(1 for j in hits if trackable[j])
-    return found / chances, false / scans, float(np.median(errors))
+    """Detection rate, false reports per scan and median velocity error of a drive among walkers."""
+    rate, false, _, velocity_error = score_scene(bank(config), driving_scene(ANGLES, speed=1.0, yaw_rate=yaw_rate))
+    return rate, false, velocity_error
 
 
 @pytest.mark.parametrize("yaw_rate", [0.0, 1.0])
