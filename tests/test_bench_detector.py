@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.bench_detector import config_from_mapping, load_configs, preset_configs, run_benchmark
+from agents.bench_detector import config_from_mapping, load_configs, preset_configs, run_benchmark, score_case
 from agents.cli import main
 from agents.detector_scoring import RECORD, heading_error, onset_latencies, summarize
 from agents.detector_scoring_cases import QUICK_CASES, in_view, select_cases
@@ -181,3 +181,15 @@ def test_resource_figures_are_consistent() -> None:
         assert 0.5 * r["input_rate"] < r["output_rate"] <= r["input_rate"] + 1e-9
         assert r["rss_kb"] > r["own_kb"] >= 0
     assert nodes["enhancer"]["input_rate"] == pytest.approx(nodes["lidar"]["input_rate"] + nodes["camera"]["input_rate"])
+
+
+def test_same_seed_same_scores() -> None:
+    case = select_cases(["crossing_2m_1.0"], quick=False)[0]
+    configs = load_configs(["default"])
+    _, _, first = score_case((case, 0, configs))
+    _, _, again = score_case((case, 0, configs))
+    _, _, other = score_case((case, 1, configs))
+    for stream in ("lidar", "camera", "fused"):
+        for name in RECORD.names:  # field by field: NaN fields never compare equal inside a record
+            np.testing.assert_array_equal(first["default"][stream][name], again["default"][stream][name])
+    assert not np.array_equal(first["default"]["lidar"]["estimate_vx"], other["default"]["lidar"]["estimate_vx"])
