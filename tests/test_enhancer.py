@@ -87,3 +87,25 @@ def test_bad_use_is_reported():
     assert len(out) == 1
     with pytest.raises(ValueError, match="without the 'map' frame"):
         enhancer.add("a", out)
+
+
+def test_extrapolation_matches_sources_that_are_not_in_step():
+    """Two scanners 80 ms apart see a walker at 2 m/s: 16 cm apart unless moved to one stamp."""
+    banks = [
+        Bank(BankConfig.lidar(bank_size=4, th_conf_min=0.0), angle_min=-math.pi, angle_increment=STEP,
+             n_points=N, name=name, confidence=ConstantConfidence(0.5))
+        for name in ("a", "b")
+    ]
+    outs = [None, None]
+    for k in range(5):
+        for i, b in enumerate(banks):
+            t = 0.1 * k + 0.08 * i
+            ranges = scan(ANGLES, circles=[(2.0, -1.0 + 2.0 * t, 0.3)])
+            outs[i] = b.add_scan(t, ranges, poses=dict.fromkeys(("map", "odom", "base_link"), (0.0, 0.0, 0.0)))
+    a, b = outs
+    assert len(a) == len(b) == 1
+    gap = np.linalg.norm(a.frame("map").positions[0] - b.frame("map").positions[0])
+    assert 0.12 < gap < 0.2
+    for enhancer, raised in ((ConfidenceEnhancer(["a", "b"]), 1.0), (ConfidenceEnhancer.paper(["a", "b"]), 0.5)):
+        enhancer.add("a", a)
+        assert enhancer.add("b", b).confidence[0] == pytest.approx(raised)

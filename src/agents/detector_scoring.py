@@ -105,10 +105,12 @@ class StreamScorer:
                 sensor_frame="camera", name="camera",
             ),
         }
-        self.enhancer = ConfidenceEnhancer(["lidar", "camera"], th_dt=FUSED_DT)
+        # The paper's presets go with the paper's Algorithm 2 (no extrapolation between stamps).
+        extrapolate = not all(c.name.startswith("paper") for c in configs.values())
+        self.enhancer = ConfidenceEnhancer(["lidar", "camera"], th_dt=FUSED_DT, extrapolate=extrapolate)
         # Confidences are often capped at 1 already, so agreement is read from a second enhancer fed
         # every object at confidence 0.5: a matched object comes out at 1.
-        self.probe = ConfidenceEnhancer(["lidar", "camera"], th_dt=FUSED_DT)
+        self.probe = ConfidenceEnhancer(["lidar", "camera"], th_dt=FUSED_DT, extrapolate=extrapolate)
         self.gate = radius + MATCH_MARGIN
         self.history: dict[str, deque[_Truth]] = {s: deque(maxlen=b.size) for s, b in self.banks.items()}
         self.records: dict[str, list[tuple]] = {s: [] for s in STREAMS}

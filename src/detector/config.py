@@ -53,7 +53,8 @@ class BankConfig:
     radius_max: float = 0.6
     """Centre estimate: the largest object radius the circle model may assume."""
     shadow_suppression: bool = False
-    """Drop runs whose apparent motion comes from occlusion changes on a static surface."""
+    """Drop runs whose apparent motion comes from changes of a static surface's visible extent:
+    occlusion by something in front (a walker's shadow) or ends where beams graze a long wall."""
     ego_compensation: bool = False
     """Seed tracking in older scans where the sensor's own motion moved the object."""
     predictive_seeding: bool = False
@@ -129,8 +130,10 @@ class BankConfig:
     @classmethod
     def camera(cls, **overrides: Any) -> BankConfig:
         """This project's default for a depth camera projected to a 2D bank."""
-        # Two bins of the paper's 180-degree, 360-bin projection.
-        return cls.paper_pointcloud(**(_IMPROVEMENTS | {"width_slack": 0.0175, "name": "camera"} | overrides))
+        # Two bins of the paper's 180-degree, 360-bin projection; range jumps and static
+        # tolerance that follow a depth camera's noise, which grows with the square of depth.
+        camera = {"width_slack": 0.0175, "th_edge_max": 0.3, "static_tolerance": 0.15, "name": "camera"}
+        return cls.paper_pointcloud(**(_IMPROVEMENTS | camera | overrides))
 
     # ------------------------------------------------------------ conversions
     @classmethod

@@ -17,7 +17,10 @@ class ConfidenceEnhancer:
     source's latest array whose stamp, position and velocity (in ``frame``)
     are within ``th_dt`` (s), ``th_pos`` (m) and ``th_vel`` (m/s). Its
     confidence grows by the mean confidence of its matches, capped at 1.
-    Defaults are the paper's Table 2.
+    Thresholds default to the paper's Table 2. With ``extrapolate`` (the
+    default) the other source's objects are first moved with their velocity
+    to the new array's stamp: sources are not in step, and an object at 2 m/s
+    covers ``th_pos`` in 50 ms. :meth:`paper` compares them where they were.
     """
 
     def __init__(
@@ -28,6 +31,7 @@ class ConfidenceEnhancer:
         th_pos: float = 0.1,
         th_vel: float = 0.1,
         frame: str = "map",
+        extrapolate: bool = True,
     ) -> None:
         names = list(sources)
         if len(names) < 1 or len(set(names)) != len(names) or not all(isinstance(n, str) for n in names):
@@ -38,6 +42,7 @@ class ConfidenceEnhancer:
         self.sources = tuple(names)
         self.th_dt, self.th_pos, self.th_vel = float(th_dt), float(th_pos), float(th_vel)
         self.frame = frame
+        self.extrapolate = bool(extrapolate)
         self._latest: dict[str, MovingObjectArray] = {}
 
     def add(self, source: str, array: MovingObjectArray) -> MovingObjectArray:
@@ -59,7 +64,10 @@ class ConfidenceEnhancer:
             if other == source or len(cached) == 0 or abs(cached.stamp - array.stamp) > self.th_dt:
                 continue
             theirs = cached.frames[self.frame]
-            close = _distances(mine.positions, theirs.positions) <= self.th_pos
+            positions = theirs.positions
+            if self.extrapolate:
+                positions = positions + theirs.velocities * (array.stamp - cached.stamp)
+            close = _distances(mine.positions, positions) <= self.th_pos
             close &= _distances(mine.velocities, theirs.velocities) <= self.th_vel
             found = close.any(axis=1)
             first = np.argmax(close, axis=1)
@@ -69,6 +77,11 @@ class ConfidenceEnhancer:
             return array
         raised = np.minimum(1.0, array.confidence + np.divide(total, matches, out=np.zeros_like(total), where=matches > 0))
         return array.with_confidence(raised)
+
+    @classmethod
+    def paper(cls, sources: Sequence[str]) -> ConfidenceEnhancer:
+        """Algorithm 2 as the paper states it: Table 2's thresholds, objects compared where they were."""
+        return cls(sources, extrapolate=False)
 
     def latest(self, source: str) -> MovingObjectArray | None:
         """The last array cached for ``source`` (as it arrived, before enhancement)."""

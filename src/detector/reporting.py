@@ -190,7 +190,12 @@ def report_rows(
             if not moves(px, py, qx, qy, world, new_poses, old_poses, threshold):
                 continue
         begin, end = int(new[BEGIN]), int(new[END])
-        if shadow and (occluded(new_r, begin, end, edge_max, full_circle)
+        width = seen_width(new[RANGE_BEGIN], new[RANGE_END], length, step)
+        # A static surface seems to move when its visible extent changes: because something in
+        # front hides part of it, or, for a surface wider than any object, because its ends lie
+        # where beams graze it. Such runs whose beams kept their ranges are not moving.
+        if shadow and (width > 2.0 * radius_max
+                       or occluded(new_r, begin, end, edge_max, full_circle)
                        or occluded(old_r, int(old[BEGIN]), int(old[END]), edge_max, full_circle)):
             share = static_share(new_r, old_r, begin, int(length), cos, sin, moved, has_moved,
                                  angle_min, increment, full_circle, static_tolerance)
@@ -199,7 +204,7 @@ def report_rows(
         closest = closest_beam(new_r, begin, int(length))
         kx, ky = new_r[closest] * cos[closest], new_r[closest] * sin[closest]
         row = out[count]
-        row[0] = seen_width(new[RANGE_BEGIN], new[RANGE_END], length, step)
+        row[0] = width
         row[1] = seen_width(old[RANGE_BEGIN], old[RANGE_END], o_length, step)
         row[2], row[3], row[4], row[5], row[6], row[7] = new[MEAN], begin, end, closest, qx, qy
         col = FIXED_COLUMNS
