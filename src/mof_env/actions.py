@@ -66,14 +66,15 @@ class ActionMapper:
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != (2,):
             raise ValueError(f"a continuous action must have 2 values, got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"actions must be finite, got {a.tolist()}")
-        a = np.clip(a, -1.0, 1.0)
+        a0, a1 = a.tolist()
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"actions must be finite, got {[a0, a1]}")
+        a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
         r = self.robot
         if r.kinematics == "unicycle":
-            v = a[0] * (r.max_speed if a[0] >= 0 else r.max_reverse_speed)
-            return np.array([v, a[1] * r.max_angular_speed])
-        command = a * r.max_speed
+            v = a0 * (r.max_speed if a0 >= 0 else r.max_reverse_speed)
+            return np.array([v, a1 * r.max_angular_speed])
+        command = np.array([a0, a1]) * r.max_speed
         speed = math.hypot(command[0], command[1])
         return command * (r.max_speed / speed) if speed > r.max_speed else command
 

@@ -317,6 +317,7 @@ class Timeline:
         self.has_arc = bool(is_arc.any())
         # Current leg per obstacle: queries move forward in time, so the cursor moves a step at most.
         self.cursor = np.zeros(params.shape[0], dtype=np.intp)
+        self._use_legs(self.cursor)
 
     @classmethod
     def from_legs(cls, legs: Sequence[Sequence[Leg]]) -> Timeline:
@@ -339,6 +340,8 @@ class Timeline:
 
     def _leg_index(self, t: float) -> np.ndarray:
         """Per obstacle, the last leg starting at or before ``t`` (every first leg starts at 0)."""
+        if self._span[0] <= t < self._span[1]:
+            return self.cursor
         r, j = self.rows, self.cursor
         while True:
             ahead = self.starts[r, j + 1] <= t
@@ -351,16 +354,30 @@ class Timeline:
                 break
             j = j - behind
         self.cursor = j
+        self._use_legs(j)
         return j
+
+    def _use_legs(self, j: np.ndarray) -> None:
+        """Keep the rows of the legs ``j`` and the times [begin, end) for which they stay the current ones."""
+        r = self.rows
+        # Most queries fall between two leg changes: they reuse these rows instead of searching again.
+        later = j > 0
+        self._span = (self.starts[r[later], j[later]].max(initial=-np.inf), self.starts[r, j + 1].min(initial=np.inf))
+        legs = self.params[r, j]
+        self._t0 = legs[:, 0]
+        self._origins = legs[:, 1:3]
+        self._velocities = legs[:, 3:5]
+        self._headings = legs[:, 6]
+        self._legs = legs
+        self._on_arc = self.is_arc[r, j]
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (N, 2), velocities (N, 2) and headings (N,) at time ``t`` (s)."""
-        j = self._leg_index(t)
-        p = self.params[self.rows, j]
-        dt = t - p[:, 0]
+        self._leg_index(t)
+        dt = t - self._t0
         if not self.has_arc:
-            return p[:, 1:3] + p[:, 3:5] * dt[:, None], p[:, 3:5], p[:, 6]
-        arc = self.is_arc[self.rows, j]
+            return self._origins + self._velocities * dt[:, None], self._velocities.copy(), self._headings.copy()
+        p, arc = self._legs, self._on_arc
         x, y, u, v, omega = p[:, 1], p[:, 2], p[:, 3], p[:, 4], p[:, 5]
         angle = v + omega * dt
         ca, sa = np.cos(angle), np.sin(angle)

@@ -16,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 
+from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose
 from mof_env.maps import StaticMap
 from mof_env.obstacles import DynamicShapes
@@ -102,42 +103,132 @@ class DepthCamera:
         ray_norm = np.sqrt(1.0 + self.y_slope[None, :] ** 2 + self.z_slope[:, None] ** 2)
         self.depth_min = config.range_min / ray_norm
         self.depth_max = config.range_max / ray_norm
-        self.z_column = self.z_slope[:, None]
         z = self.z_slope[:, None]
         with np.errstate(divide="ignore"):
             floor = np.where(z < 0, -config.mount[2] / z, np.inf) if config.include_floor else np.full_like(z, np.inf)
         self.floor_depth = np.broadcast_to(floor, (config.height, config.width))
+        self._no_noise = np.zeros(0)
 
     def capture(self, stamp: float, pose: Pose, shapes: DynamicShapes, rng: np.random.Generator) -> Cloud:
         """The cloud seen at ``stamp`` from the camera's planar pose ``pose`` (map frame)."""
         c = self.config
         static, dynamic, ids = self.caster.cast(pose, shapes, with_ids=True)
-        # Depth along the optical axis of the wall and of the obstacle each column's bearing meets;
-        # an obstacle behind the wall is hidden.
-        wall = static * self.cos_bearing
-        obstacle = np.where(dynamic < static, dynamic * self.cos_bearing, np.inf)
-        cam_z = c.mount[2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # A pixel lands on a surface of depth D and height h when its slope lies in [-cam_z, h - cam_z] / D.
-            on_obstacle = _between(self.z_column, -cam_z / obstacle, (self.heights[ids] - cam_z) / obstacle)
-            on_wall = _between(self.z_column, -cam_z / wall, (c.wall_height - cam_z) / wall)
-        # Nearest first: the obstacle lies before the wall, and both before the floor behind them.
-        depth = np.where(on_obstacle, obstacle, np.where(on_wall, wall, self.floor_depth))
-        keep = (depth >= self.depth_min) & (depth <= self.depth_max)
-        index = np.flatnonzero(keep)
-        rows, cols = index // c.width, index % c.width
-        x = depth.reshape(-1)[index]
-        if c.noise_std > 0:
-            x = x + rng.normal(0.0, 1.0, x.shape) * (c.noise_std * x * x)
-        y = x * self.y_slope[cols]
-        zz = x * self.z_slope[rows]
-        points = np.column_stack((-y, -zz, x) if c.frame == "optical" else (x, y, zz))
-        return Cloud(stamp, points, c.frame, pose)
+        pixels, points = (visible_pixels_loop, cloud_points_loop) if COMPILED else (visible_pixels_arrays, cloud_points_arrays)
+        x, rows, cols = pixels(
+            static, dynamic, ids, self.cos_bearing, self.z_slope, self.heights, c.mount[2], c.wall_height,
+            self.floor_depth, self.depth_min, self.depth_max,
+        )
+        noise = rng.standard_normal(x.shape[0]) if c.noise_std > 0 else self._no_noise
+        cloud = points(x, noise, c.noise_std, rows, cols, self.y_slope, self.z_slope, c.frame == "optical")
+        return Cloud(stamp, cloud, c.frame, pose)
 
 
-def _between(values: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """(rows, columns) mask of ``low[col] <= values[row] <= high[col]``."""
-    return (values >= low) & (values <= high)
+def visible_pixels_arrays(
+    static: np.ndarray, dynamic: np.ndarray, ids: np.ndarray, cos_bearing: np.ndarray, z_slope: np.ndarray,
+    heights: np.ndarray, cam_z: float, wall_height: float, floor_depth: np.ndarray, depth_min: np.ndarray,
+    depth_max: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Depth (m, along the optical axis), row and column of every pixel with a return, row by row.
+
+    Per column: the ranges to the wall and to the nearest obstacle and that
+    obstacle's index (-1: none, height ``heights[-1]``); per row the slope
+    z/x; floor depth and depth limits per pixel (rows, columns).
+    """
+    # Depth along the optical axis of the wall and of the obstacle each column's bearing meets;
+    # an obstacle behind the wall is hidden.
+    wall = static * cos_bearing
+    obstacle = np.where(dynamic < static, dynamic * cos_bearing, np.inf)
+    z = z_slope[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # A pixel lands on a surface of depth D and height h when its slope lies in [-cam_z, h - cam_z] / D.
+        on_obstacle = (z >= -cam_z / obstacle) & (z <= (heights[ids] - cam_z) / obstacle)
+        on_wall = (z >= -cam_z / wall) & (z <= (wall_height - cam_z) / wall)
+    # Nearest first: the obstacle lies before the wall, and both before the floor behind them.
+    depth = np.where(on_obstacle, obstacle, np.where(on_wall, wall, floor_depth))
+    index = np.flatnonzero((depth >= depth_min) & (depth <= depth_max))
+    width = depth.shape[1]
+    return depth.reshape(-1)[index], index // width, index % width
 
 
-__all__ = ["CameraConfig", "Cloud", "CloudFrame", "DepthCamera"]
+@njit
+def visible_pixels_loop(
+    static: np.ndarray, dynamic: np.ndarray, ids: np.ndarray, cos_bearing: np.ndarray, z_slope: np.ndarray,
+    heights: np.ndarray, cam_z: float, wall_height: float, floor_depth: np.ndarray, depth_min: np.ndarray,
+    depth_max: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`visible_pixels_arrays` as one pass over the pixels (what numba compiles)."""
+    height, width = depth_min.shape
+    wall = static * cos_bearing
+    obstacle = np.empty(width)
+    obstacle_low, obstacle_high = np.empty(width), np.empty(width)
+    wall_low, wall_high = np.empty(width), np.empty(width)
+    for j in range(width):
+        obstacle[j] = dynamic[j] * cos_bearing[j] if dynamic[j] < static[j] else np.inf
+        top = heights[ids[j]] if ids[j] >= 0 else heights[heights.shape[0] - 1]
+        # Both depths are positive (ray casting reports t > 0), so the divisions below are safe.
+        obstacle_low[j], obstacle_high[j] = -cam_z / obstacle[j], (top - cam_z) / obstacle[j]
+        wall_low[j], wall_high[j] = -cam_z / wall[j], (wall_height - cam_z) / wall[j]
+    x = np.empty(height * width)
+    rows = np.empty(height * width, dtype=np.intp)
+    cols = np.empty(height * width, dtype=np.intp)
+    count = 0
+    for i in range(height):
+        z = z_slope[i]
+        for j in range(width):
+            if obstacle_low[j] <= z <= obstacle_high[j]:
+                depth = obstacle[j]
+            elif wall_low[j] <= z <= wall_high[j]:
+                depth = wall[j]
+            else:
+                depth = floor_depth[i, j]
+            if depth_min[i, j] <= depth <= depth_max[i, j]:
+                x[count], rows[count], cols[count] = depth, i, j
+                count += 1
+    return x[:count], rows[:count], cols[:count]
+
+
+def cloud_points_arrays(
+    x: np.ndarray, noise: np.ndarray, noise_std: float, rows: np.ndarray, cols: np.ndarray,
+    y_slope: np.ndarray, z_slope: np.ndarray, optical: bool,
+) -> np.ndarray:
+    """(N, 3) points of pixels at depths ``x`` (m), in the optical or the body frame.
+
+    ``noise``: one standard normal draw per pixel, scaled by ``noise_std``
+    times the squared depth; empty for no noise.
+    """
+    if noise.shape[0]:
+        x = x + noise * (noise_std * x * x)
+    y = x * y_slope[cols]
+    zz = x * z_slope[rows]
+    return np.column_stack((-y, -zz, x) if optical else (x, y, zz))
+
+
+@njit
+def cloud_points_loop(
+    x: np.ndarray, noise: np.ndarray, noise_std: float, rows: np.ndarray, cols: np.ndarray,
+    y_slope: np.ndarray, z_slope: np.ndarray, optical: bool,
+) -> np.ndarray:
+    """:func:`cloud_points_arrays` as one pass over the pixels (what numba compiles)."""
+    n = x.shape[0]
+    points = np.empty((n, 3))
+    for k in range(n):
+        depth = x[k] + noise[k] * (noise_std * x[k] * x[k]) if noise.shape[0] else x[k]
+        y = depth * y_slope[cols[k]]
+        zz = depth * z_slope[rows[k]]
+        if optical:
+            points[k, 0], points[k, 1], points[k, 2] = -y, -zz, depth
+        else:
+            points[k, 0], points[k, 1], points[k, 2] = depth, y, zz
+    return points
+
+
+__all__ = [
+    "CameraConfig",
+    "Cloud",
+    "CloudFrame",
+    "DepthCamera",
+    "cloud_points_arrays",
+    "cloud_points_loop",
+    "visible_pixels_arrays",
+    "visible_pixels_loop",
+]

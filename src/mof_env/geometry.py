@@ -7,6 +7,7 @@ microseconds instead of one physics-engine query per beam.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,7 +19,7 @@ Pose = tuple[float, float, float]
 def compose(parent: Pose, child: Pose) -> Pose:
     """The pose ``child`` (given in ``parent``'s frame) expressed in ``parent``'s parent frame."""
     x, y, yaw = parent
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
     return (
         float(x + c * child[0] - s * child[1]),
         float(y + s * child[0] + c * child[1]),
@@ -29,7 +30,7 @@ def compose(parent: Pose, child: Pose) -> Pose:
 def relative(parent: Pose, pose: Pose) -> Pose:
     """``pose`` (in the world) expressed in the frame ``parent`` (also in the world)."""
     dx, dy = pose[0] - parent[0], pose[1] - parent[1]
-    c, s = np.cos(parent[2]), np.sin(parent[2])
+    c, s = math.cos(parent[2]), math.sin(parent[2])
     return (float(c * dx + s * dy), float(-s * dx + c * dy), float(wrap_angle(pose[2] - parent[2])))
 
 
@@ -65,11 +66,15 @@ class Segments:
     ay: np.ndarray = field(init=False, repr=False)
     dx: np.ndarray = field(init=False, repr=False)
     dy: np.ndarray = field(init=False, repr=False)
+    length2: np.ndarray = field(init=False, repr=False)
+    """Squared lengths, 1 for zero-length segments (a safe divisor for projections)."""
 
     def __post_init__(self) -> None:
-        # Contiguous coordinate columns: ray casting reads them once per scan.
+        # Contiguous coordinate columns: ray casting and distances read them every step.
         for name, values in (("ax", self.a[:, 0]), ("ay", self.a[:, 1]), ("dx", self.d[:, 0]), ("dy", self.d[:, 1])):
             object.__setattr__(self, name, np.ascontiguousarray(values))
+        dd = self.dx * self.dx + self.dy * self.dy
+        object.__setattr__(self, "length2", np.where(dd > 0, dd, 1.0))
 
     @classmethod
     def from_endpoints(cls, endpoints: np.ndarray) -> Segments:
@@ -87,12 +92,10 @@ class Segments:
 
 def point_segment_distances(points: np.ndarray, segments: Segments) -> np.ndarray:
     """Distances (P, M) from points (P, 2) to segments."""
-    ax, ay = segments.a[:, 0], segments.a[:, 1]
-    dx, dy = segments.d[:, 0], segments.d[:, 1]
-    wx = points[:, 0:1] - ax
-    wy = points[:, 1:2] - ay
-    dd = dx * dx + dy * dy
-    t = np.clip((wx * dx + wy * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    dx, dy = segments.dx, segments.dy
+    wx = points[:, 0:1] - segments.ax
+    wy = points[:, 1:2] - segments.ay
+    t = np.clip((wx * dx + wy * dy) / segments.length2, 0.0, 1.0)
     return np.hypot(wx - t * dx, wy - t * dy)
 
 
@@ -105,16 +108,23 @@ def box_visible_edges(
     and of each pair of opposite faces only the one on the origin's side can.
     Faces come as all x-faces (across the heading), then all y-faces.
     """
-    axis = np.exp(1j * headings)
-    centre = centres[:, 0] + 1j * centres[:, 1]
-    local = (origin[0] + 1j * origin[1] - centre) * axis.conjugate()
-    sx = np.where(local.real >= 0, 1.0, -1.0)
-    sy = np.where(local.imag >= 0, 1.0, -1.0)
-    hl, hw = half_sizes[:, 0], half_sizes[:, 1]
-    axes = np.concatenate((axis, axis))
-    start = np.concatenate((centre, centre)) + axes * np.concatenate((sx * hl - 1j * hw, -hl + 1j * sy * hw))
-    delta = axes * np.concatenate((2j * hw, 2.0 * hl + 0j))
-    return start.real, start.imag, delta.real, delta.imag
+    return box_faces_toward(origin, centres, np.cos(headings), np.sin(headings), half_sizes)
+
+
+def box_faces_toward(
+    origin: np.ndarray, centres: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_sizes: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`box_visible_edges` for boxes whose headings are given by their cosines and sines (B,)."""
+    cx, cy, hl, hw = centres[:, 0], centres[:, 1], half_sizes[:, 0], half_sizes[:, 1]
+    ox, oy = origin[0], origin[1]
+    # The origin's side of the box along its heading (sx) and across it (sy).
+    sx = np.where((ox - cx) * cos + (oy - cy) * sin >= 0, 1.0, -1.0)
+    sy = np.where((oy - cy) * cos - (ox - cx) * sin >= 0, 1.0, -1.0)
+    ax = np.concatenate((cx + sx * hl * cos + hw * sin, cx - hl * cos - sy * hw * sin))
+    ay = np.concatenate((cy + sx * hl * sin - hw * cos, cy - hl * sin + sy * hw * cos))
+    dx = np.concatenate((-2.0 * hw * sin, 2.0 * hl * cos))
+    dy = np.concatenate((2.0 * hw * cos, 2.0 * hl * sin))
+    return ax, ay, dx, dy
 
 
 def ray_segment_ranges(
@@ -128,15 +138,10 @@ def ray_segment_ranges(
     """
     wx = ax - origin[0]
     wy = ay - origin[1]
-    m = len(ax)
-    # Both per-pair denominators and s-numerators as one (2M, 2) @ (2, n) product.
-    coefficients = np.empty((2 * m, 2))
-    coefficients[:m, 0], coefficients[:m, 1] = dy, -dx
-    coefficients[m:, 0], coefficients[m:, 1] = -wy, wx
-    products = coefficients @ directions
-    denom, s_num = products[:m], products[m:]
+    ex, ey = directions[0], directions[1]
+    denom = dy[:, None] * ex - dx[:, None] * ey
     t = (wx * dy - wy * dx)[:, None] / denom
-    s = s_num / denom
+    s = (wx[:, None] * ey - wy[:, None] * ex) / denom
     return np.where((t > 0.0) & (s >= 0.0) & (s <= 1.0), t, np.inf)
 
 
@@ -146,9 +151,10 @@ def ray_circle_ranges(origin: np.ndarray, directions: np.ndarray, centres: np.nd
     +inf where a ray misses. Call under ``np.errstate(invalid="ignore")``:
     rays missing a circle take a root of a negative number.
     """
-    w = centres - origin
-    proj = w @ directions
-    t = proj - np.sqrt((radii * radii - np.einsum("ij,ij->i", w, w))[:, None] + proj * proj)
+    wx = centres[:, 0] - origin[0]
+    wy = centres[:, 1] - origin[1]
+    proj = wx[:, None] * directions[0] + wy[:, None] * directions[1]
+    t = proj - np.sqrt((radii * radii - (wx * wx + wy * wy))[:, None] + proj * proj)
     return np.where(t > 0.0, t, np.inf)
 
 
@@ -156,6 +162,7 @@ __all__ = [
     "Pose",
     "Segments",
     "box_corners",
+    "box_faces_toward",
     "box_visible_edges",
     "compose",
     "point_segment_distances",

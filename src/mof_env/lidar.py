@@ -86,9 +86,9 @@ class Lidar:
         """A scan taken at ``stamp`` from the sensor pose ``pose`` (map frame)."""
         c = self.config
         static, dynamic, _ = self.caster.cast(pose, shapes)
-        ranges = np.minimum(static, dynamic)
+        ranges = np.minimum(static, dynamic, out=static)
         if c.noise_std > 0:
-            ranges = ranges + rng.normal(0.0, c.noise_std, c.n_beams)
+            ranges += c.noise_std * rng.standard_normal(c.n_beams)  # the draws of rng.normal(0, noise_std)
         if c.dropout > 0:
             ranges[rng.random(c.n_beams) < c.dropout] = np.inf
         ranges[(ranges < c.range_min) | (ranges > c.range_max)] = np.inf

@@ -20,13 +20,14 @@ and ``velocity``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from gymnasium import spaces
 
-from mof_env.geometry import Pose, to_frame
+from mof_env.geometry import Pose
 from mof_env.validation import check_choice, check_int, check_number
 
 ObservationType = Literal["detected", "oracle", "lidar", "dict"]
@@ -80,6 +81,7 @@ class ObservationBuilder:
         self.objects_low = np.tile(np.array([-p, -p, -v, -v, 0.0, 0.0], dtype=np.float32), (k, 1))
         self.objects_high = np.tile(row_high, (k, 1))
         self.tail_high = np.array([p, p, velocity_bound, velocity_bound], dtype=np.float32)
+        self.tail_low = -self.tail_high
         self.space = self._space()
 
     def _space(self) -> spaces.Space:
@@ -106,17 +108,22 @@ class ObservationBuilder:
         out = np.zeros((k, 6), dtype=np.float32)
         if len(positions) == 0:
             return out
-        relative = to_frame(positions, robot_pose)
-        order = np.argsort(np.hypot(relative[:, 0], relative[:, 1]), kind="stable")[:k]
-        c, s = np.cos(robot_pose[2]), np.sin(robot_pose[2])
-        dv = velocities[order] - robot_velocity_map
+        c, s = math.cos(robot_pose[2]), math.sin(robot_pose[2])
+        dx, dy = positions[:, 0] - robot_pose[0], positions[:, 1] - robot_pose[1]
+        x, y = c * dx + s * dy, -s * dx + c * dy
+        order = np.argsort(np.hypot(x, y), kind="stable")[:k]
         n = len(order)
-        out[:n, 0:2] = relative[order]
-        out[:n, 2] = c * dv[:, 0] + s * dv[:, 1]
-        out[:n, 3] = -s * dv[:, 0] + c * dv[:, 1]
-        out[:n, 4] = confidence[order]
-        out[:n, 5] = 1.0
-        return np.clip(out, self.objects_low, self.objects_high)
+        nearest = velocities[order]
+        dvx, dvy = nearest[:, 0] - robot_velocity_map[0], nearest[:, 1] - robot_velocity_map[1]
+        rows = out[:n]
+        rows[:, 0] = x[order]
+        rows[:, 1] = y[order]
+        rows[:, 2] = c * dvx + s * dvy
+        rows[:, 3] = -s * dvx + c * dvy
+        rows[:, 4] = confidence[order]
+        rows[:, 5] = 1.0
+        # np.clip's own checks cost more than the clipping of a few rows: the same bounds, applied directly.
+        return np.minimum(np.maximum(out, self.objects_low, out=out), self.objects_high, out=out)
 
     def ranges(self, scan_ranges: np.ndarray) -> np.ndarray:
         """Downsampled ranges, no return as ``range_max``."""
@@ -125,12 +132,19 @@ class ObservationBuilder:
 
     def build(self, parts: dict[str, np.ndarray], goal: np.ndarray, velocity: np.ndarray) -> Any:
         """The observation from its computed ``parts`` (keys of :attr:`ObservationConfig.parts`)."""
-        tail = np.clip(np.concatenate((goal, velocity)).astype(np.float32), -self.tail_high, self.tail_high)
         if self.config.type == "dict":
+            tail = np.clip(np.concatenate((goal, velocity)).astype(np.float32), self.tail_low, self.tail_high)
             out = {k: parts[k] for k in self.config.dict_keys}
             out["goal"], out["velocity"] = tail[:2], tail[2:]
             return out
-        return np.concatenate((parts[self.config.type].reshape(-1), tail))
+        head = parts[self.config.type].reshape(-1)
+        flat = np.empty(len(head) + 4, dtype=np.float32)
+        flat[: len(head)] = head
+        tail = flat[len(head):]
+        tail[:2] = goal
+        tail[2:] = velocity
+        np.minimum(np.maximum(tail, self.tail_low, out=tail), self.tail_high, out=tail)
+        return flat
 
 
 __all__ = ["OBJECT_FEATURES", "ObservationBuilder", "ObservationConfig", "ObservationType"]

@@ -154,6 +154,8 @@ class Perception:
         arrays = [(name, a) for name, a in self.latest.items() if len(a)]
         if not arrays:
             return Detections.empty(time)
+        if len(arrays) == 1:
+            return _extrapolated(*arrays[0], time)
         positions = np.concatenate([a.frame("map").positions for _, a in arrays])
         velocities = np.concatenate([a.frame("map").velocities for _, a in arrays])
         confidence = np.concatenate([a.confidence for _, a in arrays])
@@ -166,6 +168,16 @@ class Perception:
             width, stamps, sources = width[keep], stamps[keep], tuple(sources[i] for i in keep)
         positions = positions + velocities * (time - stamps)[:, None]
         return Detections(time, positions, velocities, confidence, width, stamps, sources)
+
+
+def _extrapolated(name: str, array: MovingObjectArray, time: float) -> Detections:
+    """One sensor's objects in ``map`` extrapolated to ``time`` (fresh arrays, as the merging path gives)."""
+    frame, n = array.frame("map"), len(array)
+    positions = frame.positions + frame.velocities * (time - array.stamp)
+    return Detections(
+        time, positions, frame.velocities.copy(), array.confidence.copy(), array.seen_width.copy(),
+        np.full(n, array.stamp), (name,) * n,
+    )
 
 
 def _merge(positions: np.ndarray, confidence: np.ndarray, distance: float) -> np.ndarray:

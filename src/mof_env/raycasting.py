@@ -1,10 +1,20 @@
-"""Casting a fan of rays against the static map and the moving shapes, all beams x shapes at once."""
+"""Casting a fan of rays against the static map and the moving shapes, all beams x shapes at once.
+
+Two paths compute the same ranges bit for bit: with numba installed, one
+compiled loop over beams and shapes (:func:`cast_loop`); without it,
+whole-array numpy operations (:func:`cast_arrays`). Both evaluate the same
+expressions in the same order (products and sums, no fused operations), so an
+episode does not depend on whether numba is there.
+"""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from mof_env.geometry import Pose, box_visible_edges, ray_circle_ranges, ray_segment_ranges
+from detector.compile import COMPILED, njit
+from mof_env.geometry import Pose, box_faces_toward, ray_circle_ranges, ray_segment_ranges
 from mof_env.maps import StaticMap
 from mof_env.obstacles import DynamicShapes
 
@@ -12,9 +22,9 @@ from mof_env.obstacles import DynamicShapes
 class RayCaster:
     """Ranges along fixed beam angles (rad, in the sensor frame) from a sensor pose in the map.
 
-    Walls, map polygons and the visible faces of moving boxes go through one
-    beams x segments computation, moving circles through one beams x circles
-    computation. In large maps, segments farther than ``reach`` are skipped first.
+    Walls, map polygons and the visible faces of moving boxes are segments,
+    moving circles are circles; every beam meets every shape at once. In
+    large maps, segments farther than ``reach`` are skipped first.
     """
 
     CULL_ABOVE = 64
@@ -22,14 +32,13 @@ class RayCaster:
 
     def __init__(self, static_map: StaticMap, angles: np.ndarray, reach: float) -> None:
         self.segments = static_map.segments
-        self.unit = np.vstack((np.cos(angles), np.sin(angles)))
+        self.unit = np.ascontiguousarray(np.vstack((np.cos(angles), np.sin(angles))))
         self.reach = reach
         self.n = len(angles)
 
     def directions(self, yaw: float) -> np.ndarray:
         """Beam unit vectors (2, n) in the map frame for a sensor at ``yaw``."""
-        c, s = np.cos(yaw), np.sin(yaw)
-        return np.array(((c, -s), (s, c))) @ self.unit
+        return _rotated(self.unit, math.cos(yaw), math.sin(yaw))
 
     def cast(
         self, pose: Pose, shapes: DynamicShapes, *, with_ids: bool = False
@@ -38,36 +47,130 @@ class RayCaster:
 
         Distances are +inf where a beam hits nothing; the obstacle index is -1 then.
         """
-        origin = np.array(pose[:2])
-        directions = self.directions(pose[2])
         seg = self.segments
-        ax, ay, dx, dy = seg.ax, seg.ay, seg.dx, seg.dy
+        walls = (seg.ax, seg.ay, seg.dx, seg.dy)
         if len(seg) > self.CULL_ABOVE:
-            near = seg.near(origin, self.reach)
-            ax, ay, dx, dy = ax[near], ay[near], dx[near], dy[near]
-        n_static = len(ax)
-        n_boxes = len(shapes.box_ids)
-        if n_boxes:
-            faces = box_visible_edges(origin, shapes.box_centres, shapes.box_headings, shapes.box_half_sizes)
-            ax, ay, dx, dy = (np.concatenate((mine, box)) for mine, box in zip((ax, ay, dx, dy), faces))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            hits = ray_segment_ranges(origin, directions, ax, ay, dx, dy)
-            circles = (
-                ray_circle_ranges(origin, directions, shapes.circle_centres, shapes.circle_radii)
-                if len(shapes.circle_ids) else None
-            )
-        static = hits[:n_static].min(axis=0) if n_static else np.full(self.n, np.inf)
-        parts = ([hits[n_static:]] if n_boxes else []) + ([circles] if circles is not None else [])
-        if not parts:
-            return static, np.full(self.n, np.inf), (np.full(self.n, -1) if with_ids else None)
-        if not with_ids:
-            nearest = [part.min(axis=0) for part in parts]
-            return static, nearest[0] if len(nearest) == 1 else np.minimum(nearest[0], nearest[1]), None
-        moving = parts[0] if len(parts) == 1 else np.concatenate(parts)
-        row = moving.argmin(axis=0)
-        dynamic = moving[row, np.arange(self.n)]
-        ids = np.concatenate((np.tile(shapes.box_ids, 2), shapes.circle_ids))[row]
-        return static, dynamic, np.where(np.isfinite(dynamic), ids, -1)
+            near = seg.near(np.array(pose[:2]), self.reach)
+            walls = tuple(column[near] for column in walls)
+        cast = cast_loop if COMPILED else cast_arrays
+        static, dynamic, ids = cast(
+            float(pose[0]), float(pose[1]), math.cos(pose[2]), math.sin(pose[2]), self.unit, *walls,
+            shapes.box_centres, np.cos(shapes.box_headings), np.sin(shapes.box_headings), shapes.box_half_sizes,
+            np.asarray(shapes.box_ids, dtype=np.intp), shapes.circle_centres, shapes.circle_radii,
+            np.asarray(shapes.circle_ids, dtype=np.intp),
+        )
+        return static, dynamic, ids if with_ids else None
 
 
-__all__ = ["RayCaster"]
+def _rotated(unit: np.ndarray, c: float, s: float) -> np.ndarray:
+    """``unit`` (2, n) rotated by the angle of cosine ``c`` and sine ``s``."""
+    return np.stack((c * unit[0] - s * unit[1], s * unit[0] + c * unit[1]))
+
+
+def cast_arrays(
+    ox: float, oy: float, c: float, s: float, unit: np.ndarray,
+    ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray,
+    box_centres: np.ndarray, box_cos: np.ndarray, box_sin: np.ndarray, box_half_sizes: np.ndarray,
+    box_ids: np.ndarray, circle_centres: np.ndarray, circle_radii: np.ndarray, circle_ids: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Static ranges, moving ranges and obstacle ids per beam, with whole-array operations.
+
+    The sensor sits at (``ox``, ``oy``) with heading cosine ``c`` and sine
+    ``s``; ``unit`` holds the beams in the sensor frame; walls are segments
+    (ax, ay) + [0, 1] (dx, dy); boxes and circles as in :class:`DynamicShapes`,
+    box headings given by their cosines and sines.
+    """
+    n = unit.shape[1]
+    origin = np.array((ox, oy))
+    directions = _rotated(unit, c, s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        static = ray_segment_ranges(origin, directions, ax, ay, dx, dy).min(axis=0, initial=np.inf)
+        faces = box_faces_toward(origin, box_centres, box_cos, box_sin, box_half_sizes)
+        moving = np.concatenate((
+            ray_segment_ranges(origin, directions, *faces),
+            ray_circle_ranges(origin, directions, circle_centres, circle_radii),
+        ))
+    if moving.shape[0] == 0:
+        return static, np.full(n, np.inf), np.full(n, -1, dtype=np.intp)
+    row = moving.argmin(axis=0)
+    dynamic = moving[row, np.arange(n)]
+    ids = np.concatenate((box_ids, box_ids, circle_ids))[row]
+    return static, dynamic, np.where(np.isfinite(dynamic), ids, -1)
+
+
+@njit
+def cast_loop(
+    ox: float, oy: float, c: float, s: float, unit: np.ndarray,
+    ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray,
+    box_centres: np.ndarray, box_cos: np.ndarray, box_sin: np.ndarray, box_half_sizes: np.ndarray,
+    box_ids: np.ndarray, circle_centres: np.ndarray, circle_radii: np.ndarray, circle_ids: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`cast_arrays` as one loop over beams and shapes (what numba compiles)."""
+    n, n_walls, n_boxes, n_circles = unit.shape[1], ax.shape[0], box_cos.shape[0], circle_radii.shape[0]
+    # Per-shape terms that do not depend on the beam, as in the array version.
+    n_faces = 2 * n_boxes
+    fx, fy, fdx, fdy = np.empty(n_faces), np.empty(n_faces), np.empty(n_faces), np.empty(n_faces)
+    for k in range(n_boxes):
+        cx, cy, bc, bs = box_centres[k, 0], box_centres[k, 1], box_cos[k], box_sin[k]
+        hl, hw = box_half_sizes[k, 0], box_half_sizes[k, 1]
+        sx = 1.0 if (ox - cx) * bc + (oy - cy) * bs >= 0 else -1.0
+        sy = 1.0 if (oy - cy) * bc - (ox - cx) * bs >= 0 else -1.0
+        fx[k], fy[k] = cx + sx * hl * bc + hw * bs, cy + sx * hl * bs - hw * bc
+        fdx[k], fdy[k] = -2.0 * hw * bs, 2.0 * hw * bc
+        j = n_boxes + k
+        fx[j], fy[j] = cx - hl * bc - sy * hw * bs, cy - hl * bs + sy * hw * bc
+        fdx[j], fdy[j] = 2.0 * hl * bc, 2.0 * hl * bs
+    wall_wx, wall_wy = ax - ox, ay - oy
+    wall_cross = wall_wx * dy - wall_wy * dx
+    face_wx, face_wy = fx - ox, fy - oy
+    face_cross = face_wx * fdy - face_wy * fdx
+    circle_wx, circle_wy = circle_centres[:, 0] - ox, circle_centres[:, 1] - oy
+    circle_c = circle_radii * circle_radii - (circle_wx * circle_wx + circle_wy * circle_wy)
+    static, dynamic = np.empty(n), np.empty(n)
+    ids = np.full(n, -1, dtype=np.intp)
+    for i in range(n):
+        ex = c * unit[0, i] - s * unit[1, i]
+        ey = s * unit[0, i] + c * unit[1, i]
+        best = np.inf
+        for k in range(n_walls):
+            t = _segment_range(ex, ey, wall_wx[k], wall_wy[k], dx[k], dy[k], wall_cross[k])
+            if t < best:
+                best = t
+        static[i] = best
+        best = np.inf
+        for k in range(n_faces):
+            t = _segment_range(ex, ey, face_wx[k], face_wy[k], fdx[k], fdy[k], face_cross[k])
+            if t < best:
+                best, ids[i] = t, box_ids[k % n_boxes]
+        for k in range(n_circles):
+            proj = circle_wx[k] * ex + circle_wy[k] * ey
+            discriminant = circle_c[k] + proj * proj
+            if proj > 0.0 and discriminant >= 0.0:  # t = proj - sqrt(...) > 0 needs proj > 0
+                t = proj - math.sqrt(discriminant)
+                if 0.0 < t < best:
+                    best, ids[i] = t, circle_ids[k]
+        dynamic[i] = best
+    return static, dynamic, ids
+
+
+@njit
+def _segment_range(ex: float, ey: float, wx: float, wy: float, dx: float, dy: float, cross: float) -> float:
+    """Distance along the unit ray (ex, ey) to the segment w + [0, 1] d (relative to the ray's origin), or +inf."""
+    denom = dy * ex - dx * ey
+    s_num = wx * ey - wy * ex
+    # Divide only when needed: these tests reject just the pairs the divisions would reject (t <= 0,
+    # s > 2 or s < -1), so the result stays that of the array version. Parallel rays (denom 0) miss there too.
+    if denom > 0.0:
+        if cross <= 0.0 or s_num > 2.0 * denom or s_num < -denom:
+            return np.inf
+    elif denom < 0.0:
+        if cross >= 0.0 or s_num < 2.0 * denom or s_num > -denom:
+            return np.inf
+    else:
+        return np.inf
+    t = cross / denom
+    s = s_num / denom
+    return t if t > 0.0 and 0.0 <= s <= 1.0 else np.inf
+
+
+__all__ = ["RayCaster", "cast_arrays", "cast_loop"]

@@ -122,10 +122,11 @@ class World:
         """Give kinematic bodies the velocities that carry them to the behaviours' next positions."""
         # pymunk property writes cost ~1 us each, so only rows whose step velocity changed (a new leg,
         # an arc, a crowd member) are written, and re-anchored at their exact position.
-        changed = np.flatnonzero(
-            np.any(np.abs(step_velocities - self._set_velocities) > 1e-9, axis=1)
-            | (np.abs(angular - self._set_angular) > 1e-9)
-        )
+        linear_change = np.abs(step_velocities - self._set_velocities)
+        angular_change = np.abs(angular - self._set_angular)
+        if linear_change.max(initial=0.0) <= 1e-9 and angular_change.max(initial=0.0) <= 1e-9:
+            return  # the common case: every obstacle keeps its leg
+        changed = np.flatnonzero((linear_change > 1e-9).any(axis=1) | (angular_change > 1e-9))
         for i in changed.tolist():
             body = self._obstacle_bodies[i]
             body.position = (float(positions[i, 0]), float(positions[i, 1]))
@@ -156,7 +157,8 @@ class World:
         self.time = t_end
         self._state = end
         self.pose_before = self.pose
-        self.pose = (float(body.position.x), float(body.position.y), float(wrap_angle(body.angle)))
+        x, y = body.position
+        self.pose = (float(x), float(y), float(wrap_angle(body.angle)))
         return self._new_collisions
 
     # --------------------------------------------------------------- queries
