@@ -14,6 +14,7 @@ from detector.compile import COMPILED
 from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import FrameColumns, MovingObjectArray
+from detector import reporting as rep
 from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows
 from detector.segmentation import ScanGeometry, Segments, segment
 from detector.tracking import NO_PARENT, compensated_seeds, follow, link_to_previous
@@ -319,7 +320,7 @@ class Bank:
         batch = getattr(self.confidence, "batch", None)
         if batch is None:
             return self._with_user_confidence(table, names, newest.stamp, oldest.stamp, transform_ok)
-        confidence = self._checked_confidence(batch(table[:, 0], table[:, 1], table[:, 2], cfg, dt, transform_ok), len(table))
+        confidence = self._checked_confidence(batch(table[:, rep.WIDTH], table[:, rep.WIDTH_OLD], table[:, rep.DISTANCE], cfg, dt, transform_ok), len(table))
         reported = confidence >= cfg.th_conf_min
         if not reported.all():
             table, confidence = table[reported], confidence[reported]
@@ -337,11 +338,6 @@ class Bank:
         confidence: np.ndarray | None = None,
     ) -> MovingObjectArray:
         """The MovingObjectArray of the objects whose rows (see :mod:`detector.reporting`) make ``table``."""
-        begin = table[:, 3].astype(np.intp)
-        end = table[:, 4].astype(np.intp)
-        closest = table[:, 5].astype(np.intp)
-        ranges = self._slots[-1].segments.ranges
-        angles = self.angles
         frames = {}
         for i, name in enumerate(names):
             col = FIXED_COLUMNS + FRAME_COLUMNS * i
@@ -352,18 +348,18 @@ class Bank:
             origin=self.name,
             sensor_frame=self.sensor_frame,
             frames=frames,
-            seen_width=table[:, 0],
-            angle_begin=angles[begin],
-            angle_end=angles[end],
-            distance_at_angle_begin=ranges[begin],
-            distance_at_angle_end=ranges[end],
-            distance=table[:, 2],
-            closest_distance=ranges[closest],
-            angle_for_closest_distance=angles[closest],
+            seen_width=table[:, rep.WIDTH],
+            angle_begin=table[:, rep.ANGLE_BEGIN],
+            angle_end=table[:, rep.ANGLE_END],
+            distance_at_angle_begin=table[:, rep.RANGE_AT_BEGIN],
+            distance_at_angle_end=table[:, rep.RANGE_AT_END],
+            distance=table[:, rep.DISTANCE],
+            closest_distance=table[:, rep.CLOSEST_RANGE],
+            angle_for_closest_distance=table[:, rep.CLOSEST_ANGLE],
             confidence=np.zeros(table.shape[0]) if confidence is None else confidence,
-            width_old=table[:, 1],
-            positions_old=table[:, 6:8],
-            beams=table[:, 3:5].astype(np.intp),
+            width_old=table[:, rep.WIDTH_OLD],
+            positions_old=table[:, rep.OLD_X : rep.OLD_Y + 1],
+            beams=table[:, rep.BEAM_BEGIN : rep.BEAM_END + 1].astype(np.intp),
             transform_ok=transform_ok,
         )
 

@@ -6,8 +6,8 @@ it does, computes its geometry and its state in every posed frame. It is one
 loop over objects on plain numbers: compiled with numba when numba is
 installed (see :mod:`detector.compile`), plain Python otherwise.
 
-Row of the output table, per object: width, old width, mean range, begin,
-end and closest beam, old position (sensor frame), then for the sensor frame
+Row of the output table, per object: the columns named below (the old
+position in the sensor frame of the oldest scan), then for the sensor frame
 and each posed frame: position, velocity and closest point.
 """
 
@@ -21,7 +21,10 @@ from detector.compile import njit
 
 # Columns of a segmentation table row (see detector.segmentation.ROW).
 BEGIN, END, LENGTH, MEAN, MID, SUM_X, SUM_Y, RANGE_BEGIN, RANGE_END = range(9)
-FIXED_COLUMNS = 8
+# Columns of a row of report_rows' output, before the per-frame ones.
+(WIDTH, WIDTH_OLD, DISTANCE, BEAM_BEGIN, BEAM_END, BEAM_CLOSEST, OLD_X, OLD_Y, ANGLE_BEGIN, ANGLE_END,
+ RANGE_AT_BEGIN, RANGE_AT_END, CLOSEST_RANGE, CLOSEST_ANGLE) = range(14)
+FIXED_COLUMNS = 14
 FRAME_COLUMNS = 6
 
 
@@ -204,9 +207,13 @@ def report_rows(
         closest = closest_beam(new_r, begin, int(length))
         kx, ky = new_r[closest] * cos[closest], new_r[closest] * sin[closest]
         row = out[count]
-        row[0] = width
-        row[1] = seen_width(old[RANGE_BEGIN], old[RANGE_END], o_length, step)
-        row[2], row[3], row[4], row[5], row[6], row[7] = new[MEAN], begin, end, closest, qx, qy
+        row[WIDTH] = width
+        row[WIDTH_OLD] = seen_width(old[RANGE_BEGIN], old[RANGE_END], o_length, step)
+        row[DISTANCE], row[BEAM_BEGIN], row[BEAM_END], row[BEAM_CLOSEST] = new[MEAN], begin, end, closest
+        row[OLD_X], row[OLD_Y] = qx, qy
+        row[ANGLE_BEGIN], row[ANGLE_END] = angle_min + increment * begin, angle_min + increment * end
+        row[RANGE_AT_BEGIN], row[RANGE_AT_END] = new[RANGE_BEGIN], new[RANGE_END]
+        row[CLOSEST_RANGE], row[CLOSEST_ANGLE] = new_r[closest], angle_min + increment * closest
         col = FIXED_COLUMNS
         row[col], row[col + 1], row[col + 2], row[col + 3] = px, py, (px - qx) / dt, (py - qy) / dt
         row[col + 4], row[col + 5] = kx, ky
