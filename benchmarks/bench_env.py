@@ -2,7 +2,8 @@
 
 Prints three tables (medians over repeats, all measured in this run):
 
-1. one 360-beam lidar scan: this package's vectorised ray casting against a
+1. one 360-beam lidar scan: this package's ray casting (the numba loop when
+   numba is installed, else whole-array numpy; both paths timed) against a
    baseline of one pymunk ``segment_query_first`` per beam, in the same world;
 2. env steps/s per process (control step 0.1 s, 10 moving obstacles) for
    lidar-only and lidar + depth camera with the detector in the loop, against
@@ -27,7 +28,9 @@ import numpy as np
 import pymunk
 
 import mof_env  # noqa: F401  (registers the ids)
+from detector.compile import COMPILED
 from mof_env.env import MovingObstaclesEnv
+from mof_env.raycasting import cast_arrays, cast_loop
 
 ENV_ID = "mof_env/Navigation-v0"
 BASE = {"scenario_params": {"n_obstacles": 10}, "terminate_on_collision": False, "time_limit": 3600.0}
@@ -126,10 +129,21 @@ def _scan_table(repeats: int) -> list[tuple[str, float, float]]:
             samples.append((time.perf_counter() - t) / n)
         return statistics.median(samples)
 
-    vectorised = per_scan(lambda: ep.lidar.scan(0.0, pose, shapes, rng), 300)
+    seg = ep.lidar.caster.segments
+    cast_args = (
+        pose[0], pose[1], math.cos(pose[2]), math.sin(pose[2]), ep.lidar.caster.unit, seg.ax, seg.ay, seg.dx, seg.dy,
+        shapes.box_centres, np.cos(shapes.box_headings), np.sin(shapes.box_headings), shapes.box_half_sizes,
+        shapes.box_ids, shapes.circle_centres, shapes.circle_radii, shapes.circle_ids,
+    )
     baseline = per_scan(lambda: _pymunk_scan(world.space, pose[:2], angles, config.range_max), 30)
-    return [("pymunk segment_query_first per beam (baseline)", baseline, 1.0),
-            ("vectorised beams x shapes (mof_env.Lidar.scan)", vectorised, baseline / vectorised)]
+    rows = [("pymunk segment_query_first per beam (baseline)", baseline)]
+    rows.append(("ray casting, whole-array numpy (cast_arrays)", per_scan(lambda: cast_arrays(*cast_args), 300)))
+    if COMPILED:
+        rows.append(("ray casting, numba loop (cast_loop)", per_scan(lambda: cast_loop(*cast_args), 300)))
+    path = "numba" if COMPILED else "numpy"
+    whole_scan = per_scan(lambda: ep.lidar.scan(0.0, pose, shapes, rng), 300)
+    rows.append((f"whole scan with noise, {path} (Lidar.scan)", whole_scan))
+    return [(name, seconds, baseline / seconds) for name, seconds in rows]
 
 
 def _async_throughput(steps: int, repeats: int) -> float:
@@ -154,7 +168,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     print(f"mof_env speed ({ENV_ID}, 10 moving obstacles, control step 0.1 s, physics step 0.05 s); "
-          f"medians of {args.repeats} repeats\n")
+          f"medians of {args.repeats} repeats; numba loops {'on' if COMPILED else 'off'}\n")
 
     print("1. one 360-beam lidar scan")
     print(f"   {'method':<50} {'time/scan':>10} {'speed-up':>9}")

@@ -5,7 +5,8 @@ column looks along the same horizontal bearing: one 2D ray cast per column
 gives the nearest wall and the nearest obstacle, and each pixel's elevation
 decides whether it lands on the obstacle (below its height), on the wall
 behind, or on the floor. A pixel passing over the nearest obstacle sees the
-wall or floor behind it, not a second obstacle.
+wall or floor behind it, not a second obstacle. As in ray casting, the pixel
+pass has a numba loop and a whole-array version giving the same points.
 """
 
 from __future__ import annotations
@@ -113,11 +114,13 @@ class DepthCamera:
         """The cloud seen at ``stamp`` from the camera's planar pose ``pose`` (map frame)."""
         c = self.config
         static, dynamic, ids = self.caster.cast(pose, shapes, with_ids=True)
-        pixels, points = (visible_pixels_loop, cloud_points_loop) if COMPILED else (visible_pixels_arrays, cloud_points_arrays)
+        pixels = visible_pixels_loop if COMPILED else visible_pixels_arrays
+        points = cloud_points_loop if COMPILED else cloud_points_arrays
         x, rows, cols = pixels(
             static, dynamic, ids, self.cos_bearing, self.z_slope, self.heights, c.mount[2], c.wall_height,
             self.floor_depth, self.depth_min, self.depth_max,
         )
+        # The draws of rng.normal(0, 1, n), without its per-call broadcasting of loc and scale.
         noise = rng.standard_normal(x.shape[0]) if c.noise_std > 0 else self._no_noise
         cloud = points(x, noise, c.noise_std, rows, cols, self.y_slope, self.z_slope, c.frame == "optical")
         return Cloud(stamp, cloud, c.frame, pose)

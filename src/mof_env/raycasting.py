@@ -52,19 +52,25 @@ class RayCaster:
         if len(seg) > self.CULL_ABOVE:
             near = seg.near(np.array(pose[:2]), self.reach)
             walls = tuple(column[near] for column in walls)
-        cast = cast_loop if COMPILED else cast_arrays
-        static, dynamic, ids = cast(
+        args = (
             float(pose[0]), float(pose[1]), math.cos(pose[2]), math.sin(pose[2]), self.unit, *walls,
             shapes.box_centres, np.cos(shapes.box_headings), np.sin(shapes.box_headings), shapes.box_half_sizes,
             np.asarray(shapes.box_ids, dtype=np.intp), shapes.circle_centres, shapes.circle_radii,
             np.asarray(shapes.circle_ids, dtype=np.intp),
         )
-        return static, dynamic, ids if with_ids else None
+        if COMPILED:
+            static, dynamic, ids = cast_loop(*args)  # the loop finds the ids at no extra cost
+            return static, dynamic, ids if with_ids else None
+        return cast_arrays(*args, with_ids=with_ids)
 
 
 def _rotated(unit: np.ndarray, c: float, s: float) -> np.ndarray:
     """``unit`` (2, n) rotated by the angle of cosine ``c`` and sine ``s``."""
-    return np.stack((c * unit[0] - s * unit[1], s * unit[0] + c * unit[1]))
+    cu, su = c * unit, s * unit
+    out = np.empty_like(unit)
+    np.subtract(cu[0], su[1], out=out[0])
+    np.add(su[0], cu[1], out=out[1])  # = s * unit[0] + c * unit[1], the loop's order
+    return out
 
 
 def cast_arrays(
@@ -72,8 +78,9 @@ def cast_arrays(
     ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray,
     box_centres: np.ndarray, box_cos: np.ndarray, box_sin: np.ndarray, box_half_sizes: np.ndarray,
     box_ids: np.ndarray, circle_centres: np.ndarray, circle_radii: np.ndarray, circle_ids: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Static ranges, moving ranges and obstacle ids per beam, with whole-array operations.
+    *, with_ids: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Static ranges, moving ranges and (``with_ids``, else None) obstacle ids per beam, with whole-array operations.
 
     The sensor sits at (``ox``, ``oy``) with heading cosine ``c`` and sine
     ``s``; ``unit`` holds the beams in the sensor frame; walls are segments
@@ -83,15 +90,18 @@ def cast_arrays(
     n = unit.shape[1]
     origin = np.array((ox, oy))
     directions = _rotated(unit, c, s)
+    n_walls = len(ax)
+    faces = box_faces_toward(origin, box_centres, box_cos, box_sin, box_half_sizes)
+    # Walls and box faces in one computation: at a few shapes, the number of array operations is the cost.
+    segments = (np.concatenate((wall, face)) for wall, face in zip((ax, ay, dx, dy), faces))
     with np.errstate(divide="ignore", invalid="ignore"):
-        static = ray_segment_ranges(origin, directions, ax, ay, dx, dy).min(axis=0, initial=np.inf)
-        faces = box_faces_toward(origin, box_centres, box_cos, box_sin, box_half_sizes)
-        moving = np.concatenate((
-            ray_segment_ranges(origin, directions, *faces),
-            ray_circle_ranges(origin, directions, circle_centres, circle_radii),
-        ))
+        hits = ray_segment_ranges(origin, directions, *segments)
+        moving = np.concatenate((hits[n_walls:], ray_circle_ranges(origin, directions, circle_centres, circle_radii)))
+    static = hits[:n_walls].min(axis=0, initial=np.inf)
     if moving.shape[0] == 0:
-        return static, np.full(n, np.inf), np.full(n, -1, dtype=np.intp)
+        return static, np.full(n, np.inf), np.full(n, -1, dtype=np.intp) if with_ids else None
+    if not with_ids:
+        return static, moving.min(axis=0), None
     row = moving.argmin(axis=0)
     dynamic = moving[row, np.arange(n)]
     ids = np.concatenate((box_ids, box_ids, circle_ids))[row]
