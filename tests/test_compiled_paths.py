@@ -1,5 +1,6 @@
 """The loop kernels (compiled by numba when it is installed) against the whole-array versions."""
 
+import importlib.util
 import json
 import math
 import os
@@ -12,7 +13,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from detector import segmentation, tracking
-from detector.compile import COMPILED
 from detector.segmentation import ScanGeometry
 
 
@@ -91,7 +91,7 @@ def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path):
 
     compiled, with_default = run(no_numba=False)
     plain, without = run(no_numba=True)
-    assert compiled == COMPILED and not plain
+    assert compiled == (importlib.util.find_spec("numba") is not None) and not plain
     assert sum(len(a["objects"]) for a in with_default) > 20
     for a, b in zip(with_default, without, strict=True):
         assert len(a["objects"]) == len(b["objects"])
@@ -99,3 +99,23 @@ def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path):
             assert np.allclose(x["frames"]["map"]["position"], y["frames"]["map"]["position"], atol=1e-9)
             assert np.allclose(x["frames"]["map"]["velocity"], y["frames"]["map"]["velocity"], atol=1e-9)
             assert math.isclose(x["confidence"], y["confidence"], abs_tol=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.6, 0.6), st.booleans())
+def test_compensated_seeds_loop_matches_the_array_version(dx, dy, dyaw, full):
+    n = 180
+    geometry = ScanGeometry(-math.pi if full else -0.75 * math.pi, (2 * math.pi if full else 1.5 * math.pi) / n, n)
+    unit = unit_of(geometry)
+    rng = np.random.default_rng(5)
+    ranges = np.repeat(rng.uniform(0.5, 7.5, 30), 6)
+    new = segmentation.segment(ranges, geometry, unit, dist_min=0.01, dist_max=8.0, edge_max=0.2)
+    mid, mean = new.mid[:-1], new.mean[:-1]
+    seeds, expected = tracking._compensated_loop(mid, mean, unit[1], unit[2], np.array([dx, dy, dyaw]),
+                                                 geometry.angle_min, geometry.angle_increment, n, geometry.sees_360)
+    x, y = mean * unit[1, mid], mean * unit[2, mid]
+    c, s = math.cos(dyaw), math.sin(dyaw)
+    px, py = c * x - s * y + dx, s * x + c * y + dy
+    beams, inside = geometry.beam_of(np.arctan2(py, px))
+    assert np.array_equal(seeds, np.where(inside, beams, -1))
+    assert np.allclose(expected, np.hypot(px, py))

@@ -11,9 +11,12 @@ costs O(m n) in the worst case.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from detector.compile import COMPILED, njit
+from detector.reporting import beam_of
 from detector.segmentation import ScanGeometry, Segments
 
 NO_PARENT = -1
@@ -95,6 +98,10 @@ def compensated_seeds(
     """
     mid = new.mid[:-1]
     r = new.mean[:-1]
+    if COMPILED:
+        g = geometry
+        return _compensated_loop(mid, r, unit[1], unit[2], np.array(relative_pose), g.angle_min, g.angle_increment,
+                                 g.n_points, g.sees_360)
     x = r * unit[1, mid]
     y = r * unit[2, mid]
     c, s = np.cos(relative_pose[2]), np.sin(relative_pose[2])
@@ -103,3 +110,21 @@ def compensated_seeds(
     seeds, inside = geometry.beam_of(np.arctan2(py, px))
     seeds[~inside] = -1
     return seeds, np.hypot(px, py)
+
+
+@njit
+def _compensated_loop(
+    mid: np.ndarray, mean: np.ndarray, cos: np.ndarray, sin: np.ndarray, pose: np.ndarray,
+    angle_min: float, increment: float, n: int, full_circle: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``compensated_seeds`` as one loop over the runs (what numba compiles)."""
+    count = mid.shape[0]
+    seeds = np.empty(count, dtype=np.intp)
+    expected = np.empty(count)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    for k in range(count):
+        x, y = mean[k] * cos[mid[k]], mean[k] * sin[mid[k]]
+        px, py = c * x - s * y + pose[0], s * x + c * y + pose[1]
+        seeds[k] = beam_of(math.atan2(py, px), angle_min, increment, n, full_circle)
+        expected[k] = math.hypot(px, py)
+    return seeds, expected
