@@ -1,0 +1,247 @@
+"""The flow-field planner: global path, combined field and controller behind one object."""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from flowfield.config import FlowFieldConfig
+from flowfield.controllers import Controller, HolonomicCommand, UnicycleCommand, UnicycleController
+from flowfield.fields import (
+    FieldTerms, PairGeometry, attraction, dipole_raw, keep_progress, nearest_points, object_clearance, object_core,
+    repulsion_from, shape_dipole, tangential,
+)
+from flowfield.global_path import GlobalPath, GridRouter, PathQuery
+from flowfield.static_map import FloatArray, StaticMap
+
+_GRID_BLOCK = 2048
+"""Points per block when evaluating the field on a grid."""
+
+
+class FlowFieldPlanner:
+    """Dipole flow-field navigation on a static map among moving objects (all inputs in ``map``).
+
+    ``set_goal`` plans the global path; ``command`` returns the velocity
+    command of one control step and plans again when the robot strayed
+    farther than ``config.replan_distance`` from the path.
+    """
+
+    def __init__(self, static_map: StaticMap, robot_radius: float,
+                 config: FlowFieldConfig | None = None, controller: Controller | None = None):
+        if not isinstance(static_map, StaticMap):
+            raise TypeError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
+        if not (isinstance(robot_radius, (int, float)) and math.isfinite(robot_radius) and robot_radius > 0):
+            raise ValueError(f"robot_radius must be a positive number of metres, got {robot_radius!r}")
+        self.robot_radius = float(robot_radius)
+        self.config = config or FlowFieldConfig()
+        if not isinstance(self.config, FlowFieldConfig):
+            raise TypeError(f"config must be a FlowFieldConfig, got {type(self.config).__name__}")
+        self.controller: Controller = controller or UnicycleController()
+        self.replans = 0
+        """Number of plans made after the first one for the current goal."""
+        self._set_router(static_map)
+        self._path: GlobalPath | None = None
+        self._goal: FloatArray | None = None
+        self._last_position: FloatArray | None = None
+
+    # ------------------------------------------------------------------ plans
+    @property
+    def map(self) -> StaticMap:
+        return self._router.map
+
+    @property
+    def path(self) -> GlobalPath:
+        if self._path is None:
+            raise RuntimeError("no goal set: call set_goal(start_xy, goal_xy) first")
+        return self._path
+
+    @property
+    def goal(self) -> FloatArray:
+        return self.path.goal
+
+    def set_goal(self, start_xy: Sequence[float], goal_xy: Sequence[float]) -> GlobalPath:
+        """Plan the global path from ``start_xy`` to ``goal_xy`` (m); raises NoPathError if there is none."""
+        start, goal = _as_point("start_xy", start_xy), _as_point("goal_xy", goal_xy)
+        self._path, self._goal = None, None  # a failed plan leaves no stale goal behind
+        self._router.set_goal(goal)
+        self._path = self._router.path_from(start, self.config.path_lookahead)
+        self._goal = goal
+        self._last_position = start
+        self.replans = 0
+        return self._path
+
+    def set_map(self, static_map: StaticMap) -> None:
+        """Replace the static map; with a goal set, plan again from the last known position."""
+        if not isinstance(static_map, StaticMap):
+            raise TypeError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
+        self._set_router(static_map)
+        if self._goal is not None and self._last_position is not None:
+            self._router.set_goal(self._goal)
+            self._replan(self._last_position)
+
+    # ---------------------------------------------------------------- control
+    def command(self, pose_xyyaw: Sequence[float], robot_velocity_xy: Sequence[float],
+                obj_positions: np.ndarray | None = None, obj_velocities: np.ndarray | None = None,
+                lidar_points: np.ndarray | None = None) -> UnicycleCommand | HolonomicCommand:
+        """The command for one step: ``(v, w)`` for a unicycle, ``(vx, vy)`` in ``map`` for a holonomic robot.
+
+        ``pose_xyyaw`` (m, m, rad) and ``robot_velocity_xy`` (m/s) are the robot's;
+        objects are ``(K, 2)`` positions and velocities, lidar returns ``(N, 2)`` points.
+        """
+        x, y, yaw = _as_floats("pose_xyyaw", pose_xyyaw, 3)
+        position = np.array([x, y])
+        velocity = _as_point("robot_velocity_xy", robot_velocity_xy)
+        query = self.path.query(position[None])
+        if query.distance[0] > self.config.replan_distance:
+            self._replan(position)
+            query = self.path.query(position[None])
+        self._last_position = position
+        positions, velocities = _as_objects(obj_positions, obj_velocities)
+        lidar = self._usable_lidar(lidar_points)
+        terms = self._terms(position[None], velocity[None], positions, velocities, lidar, query)
+        field = terms.total[0].tolist()
+        gx, gy = self.path.goal.tolist()
+        return self.controller.command(field, terms.attraction[0].tolist(), yaw, float(terms.clearance[0]),
+                                       math.hypot(gx - x, gy - y))
+
+    def reached(self, position_xy: Sequence[float]) -> bool:
+        """Whether ``position_xy`` is within the controller's goal tolerance."""
+        p = _as_point("position_xy", position_xy)
+        return math.hypot(*(self.goal - p)) <= self.controller.config.goal_tolerance
+
+    # ----------------------------------------------------------------- fields
+    def field_at(self, points: np.ndarray, robot_velocities: np.ndarray,
+                 obj_positions: np.ndarray | None = None, obj_velocities: np.ndarray | None = None,
+                 lidar_points: np.ndarray | None = None) -> FieldTerms:
+        """Every term of the field felt by a robot at each point ``(N, 2)`` moving with ``(N, 2)`` velocities.
+
+        With ``config.robot_moment == "intent"`` the velocities are not used for the dipoles.
+        """
+        points = _as_points("points", points)
+        moments = _as_points("robot_velocities", robot_velocities)
+        if moments.shape != points.shape:
+            raise ValueError(f"robot_velocities must match points {points.shape}, got {moments.shape}")
+        positions, velocities = _as_objects(obj_positions, obj_velocities)
+        lidar = self._usable_lidar(lidar_points)
+        return self._terms(points, moments, positions, velocities, lidar)
+
+    def field_on_grid(self, xs: np.ndarray, ys: np.ndarray,
+                      obj_positions: np.ndarray | None = None, obj_velocities: np.ndarray | None = None,
+                      lidar_points: np.ndarray | None = None,
+                      robot_velocity_xy: Sequence[float] | None = None) -> tuple[FloatArray, FloatArray]:
+        """The total field on the grid ``xs`` x ``ys`` (1-D, m) as ``(fx, fy)``, each ``(len(ys), len(xs))``.
+
+        The robot's dipole moment at each grid point is ``robot_velocity_xy``
+        when given (and ``config.robot_moment`` is ``velocity``), else the
+        velocity of a robot following the base field at the controller's
+        ``v_max`` (the field such a robot would feel there).
+        """
+        xs = np.asarray(xs, dtype=float)
+        ys = np.asarray(ys, dtype=float)
+        if xs.ndim != 1 or ys.ndim != 1 or not (np.all(np.isfinite(xs)) and np.all(np.isfinite(ys))):
+            raise ValueError("xs and ys must be finite 1-D arrays of coordinates (m)")
+        gx, gy = np.meshgrid(xs, ys)
+        points = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        positions, velocities = _as_objects(obj_positions, obj_velocities)
+        lidar = self._usable_lidar(lidar_points)
+        if robot_velocity_xy is None:
+            moments = None
+        else:
+            moments = np.broadcast_to(_as_point("robot_velocity_xy", robot_velocity_xy), points.shape)
+        total = np.empty_like(points)
+        # blocks of points keep the (points x objects) temporaries in cache: ~2x faster than one pass
+        for begin in range(0, len(points), _GRID_BLOCK):
+            block = slice(begin, begin + _GRID_BLOCK)
+            block_moments = None if moments is None else moments[block]
+            total[block] = self._terms(points[block], block_moments, positions, velocities, lidar).total
+        return total[:, 0].reshape(gx.shape), total[:, 1].reshape(gx.shape)
+
+    # -------------------------------------------------------------- internals
+    def _terms(self, points: FloatArray, moments: FloatArray | None, positions: FloatArray,
+               velocities: FloatArray, lidar: FloatArray, query: PathQuery | None = None) -> FieldTerms:
+        cfg = self.config
+        path = self.path
+        query = path.query(points) if query is None else query
+        att = attraction(points, query, path.goal)
+        if moments is None or cfg.robot_moment == "intent":
+            norm = np.maximum(np.hypot(att[:, 0], att[:, 1]), 1e-12)
+            moments = att * (self.controller.config.v_max / norm)[:, None]
+
+        zeros = np.zeros_like(points)
+        map_rep, lidar_rep, dipole, core, pairs = zeros, zeros, zeros, zeros, None
+        centres, map_distance = self.map.nearest_obstacle(points)
+        clearance = map_distance - self.robot_radius
+        if (clearance < cfg.static_influence).any():  # else the map is out of reach everywhere
+            map_rep, _ = repulsion_from(points, centres, map_distance, self.robot_radius, cfg)
+            if cfg.progress_preserving_repulsion:
+                map_rep = keep_progress(map_rep, query, cfg)
+        if len(lidar):
+            sources, lidar_distance = nearest_points(points, lidar)
+            lidar_rep, lidar_clearance = repulsion_from(points, sources, lidar_distance, self.robot_radius, cfg)
+            clearance = np.minimum(clearance, lidar_clearance)
+        if len(positions):
+            pairs = PairGeometry.of(points, positions)
+            dipole = shape_dipole(dipole_raw(points, moments, positions, velocities, cfg, pairs), cfg)
+            if cfg.object_core:
+                core = object_core(points, positions, velocities, self.robot_radius, cfg, pairs)
+            clearance = np.minimum(clearance, object_clearance(pairs, self.robot_radius, cfg))
+        tangent = tangential(points, att, dipole + core + lidar_rep, moments, positions, velocities, cfg, pairs)
+        return FieldTerms(att, map_rep, lidar_rep, dipole, core, tangent, clearance)
+
+    def _usable_lidar(self, lidar_points: np.ndarray | None) -> FloatArray:
+        """Validated lidar returns ``(N, 2)``; with progress-preserving repulsion, less those the map explains."""
+        if lidar_points is None:
+            return np.zeros((0, 2))
+        lidar = _as_points("lidar_points", lidar_points)
+        if len(lidar) and self.config.progress_preserving_repulsion:
+            # returns of mapped obstacles are already repelled by the map
+            _, mapped_gap = self.map.nearest_obstacle(lidar)
+            lidar = lidar[mapped_gap > self.config.lidar_map_tolerance]
+        return lidar
+
+    def _set_router(self, static_map: StaticMap) -> None:
+        self._router = GridRouter(static_map, self.robot_radius)
+
+    def _replan(self, position: FloatArray) -> None:
+        self._path = self._router.path_from(position, self.config.path_lookahead, snap_start=True)
+        self.replans += 1
+
+
+def _as_floats(name: str, value: Sequence[float], count: int) -> list[float]:
+    # plain floats: checking a 2- or 3-vector through numpy costs several microseconds per call
+    try:
+        numbers = [float(v) for v in value]
+    except (TypeError, ValueError):
+        numbers = []
+    if len(numbers) != count or not all(math.isfinite(v) for v in numbers):
+        raise ValueError(f"{name} must be {count} finite numbers, got {value!r}")
+    return numbers
+
+
+def _as_point(name: str, value: Sequence[float]) -> FloatArray:
+    return np.array(_as_floats(name, value, 2))
+
+
+def _as_points(name: str, value: np.ndarray) -> FloatArray:
+    p = np.asarray(value, dtype=float)
+    if p.size == 0:
+        return np.zeros((0, 2))
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (N, 2), got {p.shape}")
+    if not np.isfinite(p).all():
+        raise ValueError(f"{name} contains non-finite values")
+    return p
+
+
+def _as_objects(positions: np.ndarray | None, velocities: np.ndarray | None) -> tuple[FloatArray, FloatArray]:
+    if positions is None and velocities is None:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    if positions is None or velocities is None:
+        raise ValueError("obj_positions and obj_velocities must be given together")
+    p = _as_points("obj_positions", positions)
+    v = _as_points("obj_velocities", velocities)
+    if p.shape != v.shape:
+        raise ValueError(f"obj_positions {p.shape} and obj_velocities {v.shape} must have the same shape")
+    return p, v

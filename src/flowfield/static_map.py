@@ -1,0 +1,238 @@
+"""The static map as an occupancy grid: built from geometry or from a ROS-style occupancy array."""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+from typing import Sequence
+
+import numpy as np
+from scipy import ndimage
+
+FloatArray = np.ndarray
+
+
+class StaticMap:
+    """Occupancy grid in the ``map`` frame: ``occupied[i, j]`` is the cell at row ``i`` (y), column ``j`` (x).
+
+    Cell ``(i, j)`` covers ``origin + [j, j+1) * resolution`` in x and
+    ``origin + [i, i+1) * resolution`` in y (the ``nav_msgs/OccupancyGrid``
+    layout: row 0 at the bottom). Everything outside the grid is treated as
+    unknown and never planned through.
+    """
+
+    def __init__(self, occupied: np.ndarray, resolution: float, origin: Sequence[float] = (0.0, 0.0)):
+        grid = np.asarray(occupied)
+        if grid.ndim != 2 or grid.shape[0] < 2 or grid.shape[1] < 2:
+            raise ValueError(f"occupied must be a 2-D array of at least 2x2 cells, got shape {grid.shape}")
+        if grid.dtype != bool:
+            raise TypeError(f"occupied must be a bool array (True = obstacle), got dtype {grid.dtype}")
+        resolution = _positive_resolution(resolution)
+        origin_xy = np.asarray(origin, dtype=float)
+        if origin_xy.shape != (2,) or not np.all(np.isfinite(origin_xy)):
+            raise ValueError(f"origin must be a finite (x, y) in metres, got {origin!r}")
+        self.occupied: np.ndarray = grid.copy()
+        self.occupied.setflags(write=False)
+        self.resolution = float(resolution)
+        self.origin = origin_xy
+
+    # ------------------------------------------------------------ constructors
+    @classmethod
+    def from_geometry(
+        cls,
+        segments: np.ndarray | None = None,
+        polygons: Sequence[np.ndarray] | None = None,
+        bounds: Sequence[float] | None = None,
+        resolution: float = 0.05,
+    ) -> StaticMap:
+        """Rasterise line segments ``(M, 2, 2)`` and filled polygons (each ``(K, 2)``), in metres.
+
+        ``bounds`` = ``(x_min, y_min, x_max, y_max)`` of the grid; by default
+        the extent of the geometry plus one cell on every side.
+        """
+        resolution = _positive_resolution(resolution)
+        segs = _as_segments(segments)
+        polys = [_as_polygon(p, k) for k, p in enumerate(polygons or [])]
+        if bounds is None:
+            if not (len(segs) or polys):
+                raise ValueError("bounds are required when no segments or polygons are given")
+            points = np.concatenate([segs.reshape(-1, 2)] + polys)
+            lo, hi = points.min(axis=0) - resolution, points.max(axis=0) + resolution
+            bounds = (lo[0], lo[1], hi[0], hi[1])
+        x0, y0, x1, y1 = _as_bounds(bounds)
+        shape = (max(2, math.ceil((y1 - y0) / resolution)), max(2, math.ceil((x1 - x0) / resolution)))
+        grid = np.zeros(shape, dtype=bool)
+        origin = np.array([x0, y0])
+        for poly in polys:
+            grid |= _polygon_mask(poly, shape, resolution, origin)
+            ring = np.stack([poly, np.roll(poly, -1, axis=0)], axis=1)
+            segs = np.concatenate([segs, ring])
+        _mark_segments(grid, segs, resolution, origin)
+        return cls(grid, resolution, origin)
+
+    @classmethod
+    def from_occupancy(
+        cls,
+        data: np.ndarray,
+        resolution: float,
+        origin: Sequence[float] = (0.0, 0.0),
+        occupied_threshold: int = 65,
+        unknown_is_occupied: bool = True,
+    ) -> StaticMap:
+        """From a bool grid or a ``nav_msgs/OccupancyGrid``-style int array (0..100, -1 unknown).
+
+        ``origin`` is ``(x, y)`` or the map_server's ``(x, y, yaw)`` with yaw 0;
+        cells with a value >= ``occupied_threshold`` are obstacles.
+        """
+        grid = np.asarray(data)
+        if grid.dtype != bool:
+            if not np.issubdtype(grid.dtype, np.integer):
+                raise TypeError(f"occupancy data must be bool or integer (0..100, -1 unknown), got {grid.dtype}")
+            if grid.size and (grid.min() < -1 or grid.max() > 100):
+                raise ValueError("occupancy values must lie in [-1, 100] (-1 = unknown)")
+            unknown = grid < 0
+            grid = (grid >= occupied_threshold) | (unknown & unknown_is_occupied)
+        origin_arr = np.asarray(origin, dtype=float)
+        if origin_arr.shape == (3,):
+            if abs(origin_arr[2]) > 1e-9:
+                raise ValueError(f"only maps with origin yaw 0 are supported, got yaw {origin_arr[2]!r}")
+            origin_arr = origin_arr[:2]
+        return cls(grid, resolution, origin_arr)
+
+    # ------------------------------------------------------------- geometry
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.occupied.shape  # type: ignore[return-value]
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """``(x_min, y_min, x_max, y_max)`` of the grid in metres."""
+        h, w = self.shape
+        x0, y0 = self.origin.tolist()
+        return (x0, y0, x0 + w * self.resolution, y0 + h * self.resolution)
+
+    def cells_of(self, points: FloatArray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row, column and inside-the-grid flag of each point ``(N, 2)`` (rows/cols clipped to the grid)."""
+        ij = np.floor((points - self.origin) / self.resolution).astype(np.intp)
+        h, w = self.shape
+        inside = (ij[:, 0] >= 0) & (ij[:, 0] < w) & (ij[:, 1] >= 0) & (ij[:, 1] < h)
+        return np.minimum(np.maximum(ij[:, 1], 0), h - 1), np.minimum(np.maximum(ij[:, 0], 0), w - 1), inside
+
+    def cell_centres(self, rows: np.ndarray, cols: np.ndarray) -> FloatArray:
+        """Map coordinates ``(N, 2)`` of the centres of the given cells."""
+        return self.origin + (np.stack([cols, rows], axis=-1) + 0.5) * self.resolution
+
+    def is_occupied(self, points: FloatArray) -> np.ndarray:
+        """Whether each point ``(N, 2)`` lies in an obstacle cell or outside the grid."""
+        rows, cols, inside = self.cells_of(np.atleast_2d(np.asarray(points, dtype=float)))
+        return self.occupied[rows, cols] | ~inside
+
+    def inflated(self, radius: float) -> np.ndarray:
+        """Cells closer than ``radius`` (m) to an obstacle surface, as a bool grid (the obstacles included)."""
+        return self._obstacle_distance_cells * self.resolution - 0.5 * self.resolution < radius
+
+    def nearest_obstacle(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Nearest obstacle cell centre ``(N, 2)`` and distance from each point to its surface ``(N,)``.
+
+        Looked up at the point's cell (clipped to the grid). With no obstacle in
+        the map the centres are NaN and the distances infinite.
+        """
+        if self._nearest_centre is None:
+            return np.full_like(points, np.nan), np.full(len(points), np.inf)
+        h, w = self.shape
+        # truncation differs from floor only left of or below the grid, where both clip to 0
+        cols = ((points[:, 0] - self.origin[0]) / self.resolution).astype(np.intp)
+        rows = ((points[:, 1] - self.origin[1]) / self.resolution).astype(np.intp)
+        cols = np.minimum(np.maximum(cols, 0), w - 1)
+        rows = np.minimum(np.maximum(rows, 0), h - 1)
+        centres = self._nearest_centre[rows, cols]
+        gap = np.hypot(points[:, 0] - centres[:, 0], points[:, 1] - centres[:, 1])
+        return centres, np.maximum(gap - 0.5 * self.resolution, 0.0)
+
+    @cached_property
+    def _distance_and_index(self) -> tuple[np.ndarray, np.ndarray]:
+        return ndimage.distance_transform_edt(~self.occupied, return_indices=True)
+
+    @property
+    def _obstacle_distance_cells(self) -> np.ndarray:
+        if not self.occupied.any():
+            return np.full(self.shape, np.inf)
+        return self._distance_and_index[0]
+
+    @cached_property
+    def _nearest_centre(self) -> FloatArray | None:
+        """Centre of the nearest obstacle cell for every cell, ``(H, W, 2)``; None for an empty map."""
+        if not self.occupied.any():
+            return None
+        index = self._distance_and_index[1]
+        return self.cell_centres(index[0], index[1])
+
+
+def _positive_resolution(resolution: float) -> float:
+    """The resolution as a float (a ROS message gives a float32); it must be positive and finite."""
+    try:
+        value = float(resolution)
+    except (TypeError, ValueError):
+        value = math.nan
+    if isinstance(resolution, bool) or not (math.isfinite(value) and value > 0):
+        raise ValueError(f"resolution must be a positive number of metres per cell, got {resolution!r}")
+    return value
+
+
+def _as_segments(segments: np.ndarray | None) -> FloatArray:
+    if segments is None:
+        return np.zeros((0, 2, 2))
+    segs = np.asarray(segments, dtype=float)
+    if segs.size == 0:
+        return np.zeros((0, 2, 2))
+    if segs.ndim != 3 or segs.shape[1:] != (2, 2):
+        raise ValueError(f"segments must have shape (M, 2, 2) = M x (start, end) x (x, y), got {segs.shape}")
+    if not np.all(np.isfinite(segs)):
+        raise ValueError("segments contain non-finite coordinates")
+    return segs
+
+
+def _as_polygon(polygon: np.ndarray, index: int) -> FloatArray:
+    poly = np.asarray(polygon, dtype=float)
+    if poly.ndim != 2 or poly.shape[1] != 2 or poly.shape[0] < 3:
+        raise ValueError(f"polygon {index} must have shape (K, 2) with K >= 3, got {poly.shape}")
+    if not np.all(np.isfinite(poly)):
+        raise ValueError(f"polygon {index} contains non-finite coordinates")
+    return poly
+
+
+def _as_bounds(bounds: Sequence[float]) -> tuple[float, float, float, float]:
+    b = np.asarray(bounds, dtype=float)
+    if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= b[0] or b[3] <= b[1]:
+        raise ValueError(f"bounds must be finite (x_min, y_min, x_max, y_max) with max > min, got {bounds!r}")
+    return float(b[0]), float(b[1]), float(b[2]), float(b[3])
+
+
+def _mark_segments(grid: np.ndarray, segs: FloatArray, resolution: float, origin: FloatArray) -> None:
+    """Mark every cell a segment passes through (sampled at a quarter cell)."""
+    if len(segs) == 0:
+        return
+    lengths = np.hypot(*(segs[:, 1] - segs[:, 0]).T)
+    n = int(np.ceil(lengths.max() / (0.25 * resolution))) + 1
+    t = np.linspace(0.0, 1.0, n)
+    pts = segs[:, None, 0] + t[None, :, None] * (segs[:, None, 1] - segs[:, None, 0])
+    ij = np.floor((pts.reshape(-1, 2) - origin) / resolution).astype(np.intp)
+    h, w = grid.shape
+    keep = (ij[:, 0] >= 0) & (ij[:, 0] < w) & (ij[:, 1] >= 0) & (ij[:, 1] < h)
+    grid[ij[keep, 1], ij[keep, 0]] = True
+
+
+def _polygon_mask(poly: FloatArray, shape: tuple[int, int], resolution: float, origin: FloatArray) -> np.ndarray:
+    """Cells whose centre lies inside the polygon (even-odd rule)."""
+    ys = origin[1] + (np.arange(shape[0]) + 0.5) * resolution
+    xs = origin[0] + (np.arange(shape[1]) + 0.5) * resolution
+    px, py = np.meshgrid(xs, ys)
+    inside = np.zeros(shape, dtype=bool)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    for (xa, ya), (xb, yb) in zip(a, b):
+        if ya == yb:
+            continue
+        crosses = (ya > py) != (yb > py)
+        x_at = xa + (py - ya) * (xb - xa) / (yb - ya)
+        inside ^= crosses & (px < x_at)
+    return inside
