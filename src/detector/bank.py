@@ -96,6 +96,7 @@ class Bank:
         self.angles = self.geometry.angles()
         self._unit = np.stack((np.ones(n_points), np.cos(self.angles), np.sin(self.angles)))
         self._step = abs(self.geometry.angle_increment)
+        self._cos, self._sin = self._unit[1].tolist(), self._unit[2].tolist()
         self._dist_min = max(self.config.th_dist_min, self.range_min)
         self._dist_max = min(self.config.th_dist_max, self.range_max)
         size = self.config.bank_size
@@ -301,13 +302,15 @@ class Bank:
         world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), -1)
         moved = self._motion(oldest.poses, newest.poses) if cfg.shadow_suppression else None
         g = self.geometry
-        data = [
-            new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges,
-            self._unit[1], self._unit[2], _pose_rows(newest.poses, names), _pose_rows(oldest.poses, names),
-        ]
-        if not COMPILED:
+        new_poses, old_poses = _pose_rows(newest.poses, names), _pose_rows(oldest.poses, names)
+        if COMPILED:
+            data = (new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges,
+                    self._unit[1], self._unit[2], new_poses, old_poses)
+        else:
             # Plain Python reads list items several times faster than array items.
-            data = [a.tolist() for a in data]
+            (new_table, new_r), (old_table, old_r) = new_seg.lists, old_seg.lists
+            data = (new_table, old_table, runs.tolist(), old_runs[runs].tolist(), new_r, old_r,
+                    self._cos, self._sin, new_poses.tolist(), old_poses.tolist())
         table = report_rows(
             *data, world, dt, cfg.th_speed_min, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
             cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,

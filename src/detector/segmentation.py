@@ -9,6 +9,7 @@ arrives.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -72,6 +73,11 @@ class Segments:
     def count(self) -> int:
         """Number of runs (without the sentinel)."""
         return int(self.table.shape[0])
+
+    @functools.cached_property
+    def lists(self) -> tuple[list[list[float]], list[float]]:
+        """``table`` and ``ranges`` as Python lists, which plain Python reads fastest (made once per scan)."""
+        return self.table.tolist(), self.ranges.tolist()
 
 
 ROW = ("begin", "end", "length", "mean", "mid", "sum_x", "sum_y", "range_begin", "range_end")
