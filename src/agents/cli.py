@@ -13,7 +13,10 @@ import importlib
 import sys
 from typing import Sequence
 
-SUBCOMMAND_MODULES = ("agents.detect_command", "agents.bench_command", "agents.train_command", "agents.eval_command")
+SUBCOMMAND_MODULES = (
+    "agents.demo_command", "agents.detect_command", "agents.bench_command", "agents.train_command",
+    "agents.eval_command",
+)
 """Modules that each add one ``mof`` subcommand, in the order ``mof --help`` lists them."""
 
 

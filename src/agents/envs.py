@@ -1,0 +1,42 @@
+"""Building the environments that policies are trained and evaluated on, by registered id and perception."""
+
+from __future__ import annotations
+
+from typing import Any, Literal, Mapping
+
+import gymnasium as gym
+
+from agents.catalogue import PERCEPTIONS
+from mof_env.validation import check_choice, merged
+
+Perception = Literal["detector", "oracle"]
+OBSERVATION_OF: dict[Perception, str] = {"detector": "detected", "oracle": "oracle"}
+"""The observation type each perception gives a learned agent."""
+
+
+def qualified_id(env_id: str) -> str:
+    """``env_id`` in the ``module:id`` form, so spawned worker processes import and register ``mof_env`` first."""
+    if not isinstance(env_id, str) or not env_id:
+        raise TypeError(f"env_id must be a registered environment id, got {env_id!r}")
+    return env_id if ":" in env_id or not env_id.startswith("mof_env/") else f"mof_env:{env_id}"
+
+
+def env_kwargs(perception: Perception, env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """``gym.make`` keywords for ``perception`` on top of ``env_config``.
+
+    The oracle reads true obstacle states, so its environments skip the
+    detector (the lidar keeps running for lidar-reading policies).
+    """
+    check_choice("perception", perception, PERCEPTIONS)
+    own: dict[str, Any] = {"observation": {"type": OBSERVATION_OF[perception]}}
+    if perception == "oracle":
+        own["detector"] = {"enabled": False}
+    return merged(dict(env_config or {}), own)
+
+
+def make_env(env_id: str, perception: Perception, env_config: Mapping[str, Any] | None = None) -> gym.Env:
+    """The environment ``env_id`` observed through ``perception``; ``env_config`` as ``gym.make`` keywords."""
+    return gym.make(qualified_id(env_id), **env_kwargs(perception, env_config))
+
+
+__all__ = ["OBSERVATION_OF", "PERCEPTIONS", "Perception", "env_kwargs", "make_env", "qualified_id"]
