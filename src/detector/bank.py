@@ -390,11 +390,8 @@ class Bank:
 
 def _pose_rows(poses: dict[str, Pose2D], names: list[str]) -> np.ndarray:
     """(F, 4) rows of x, y, cos yaw, sin yaw of the posed frames among ``names`` (after the sensor's)."""
-    rows = np.empty((len(names) - 1, 4))
-    for i, name in enumerate(names[1:]):
-        x, y, yaw = poses[name]
-        rows[i] = (x, y, math.cos(yaw), math.sin(yaw))
-    return rows
+    rows = [(x, y, math.cos(yaw), math.sin(yaw)) for x, y, yaw in (poses[name] for name in names[1:])]
+    return np.array(rows) if rows else np.empty((0, 4))
 
 
 def _checked_geometry(angle_min: float, angle_increment: float, n_points: int) -> ScanGeometry:
