@@ -64,9 +64,13 @@ class PaperConfidence:
         value = (0.5 if transform_ok else 0.0) + dt_term + config.base_confidence
         change = np.abs(width - width_old)
         if config.width_slack > 0:
-            change = np.maximum(change - config.width_slack * distance, 0.0)
-        raw = config.alpha * (value - 5.0 * change)
-        return np.clip(raw, 0.0, 1.0)
+            change -= config.width_slack * distance
+            np.maximum(change, 0.0, out=change)
+        # alpha * (value - 5 change), clamped to [0, 1], in place on the one temporary.
+        change *= -5.0 * config.alpha
+        change += config.alpha * value
+        np.maximum(change, 0.0, out=change)
+        return np.minimum(change, 1.0, out=change)
 
 
 class ConstantConfidence:
