@@ -33,10 +33,15 @@ def test_segment_loop_matches_the_array_version(values, full):
     unit = unit_of(geometry)
     args = (0.01, 8.0, 0.2)
     valid_a, labels_a, table_a = segmentation._segment_arrays(ranges, geometry, unit, *args)
-    valid_l, labels_l, table_l = segmentation._segment_loop(ranges, unit[1], unit[2], *args, geometry.sees_360)
+    valid_l, labels_l, table_l, length, mean, mid = segmentation._segment_loop(
+        ranges, unit[1], unit[2], *args, geometry.sees_360
+    )
     assert np.array_equal(valid_a, valid_l)
     assert np.array_equal(labels_a, labels_l)
     assert np.allclose(table_a, table_l, rtol=1e-12, atol=1e-12)
+    assert np.array_equal(length[:-1], table_l[:, 2]) and length[-1] < 0
+    assert np.array_equal(mean[:-1], table_l[:, 3]) and np.isnan(mean[-1])
+    assert np.array_equal(mid[:-1], table_l[:, 4])
 
 
 @settings(max_examples=100, deadline=None)

@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
-from detector.confidence import ConfidenceFunction, PaperConfidence
+from detector.confidence import ConfidenceFunction, ConstantConfidence, PaperConfidence
 from detector.compile import COMPILED
 from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
-from detector.objects import FrameColumns, MovingObjectArray
+from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
 from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows
 from detector.segmentation import ScanGeometry, Segments, segment
@@ -29,6 +29,7 @@ _STILL = 1e-6  # below this relative motion (m, rad) the sensor is taken as not 
 # moves slower than the centre (an object crossing close by).
 _PREFILTER = {"surface": 1.0, "centre": 0.5}
 _STILL_POSE = (0.0, 0.0, 0.0)
+_OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)  # their results need no checking
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,7 @@ class Bank:
         self._first_stamp: float | None = None
         self._count = 0
         self.projection: CloudProjection | None = None
+        self._no_objects = MovingObjectArray.empty(0.0, name, sensor_frame)
 
     @classmethod
     def for_cloud(cls, config: BankConfig | None, projection: CloudProjection, **kwargs: Any) -> Bank:
@@ -180,7 +182,7 @@ class Bank:
         if not np.isfinite(ranges).any():
             self._check_stamp(_checked_stamp(stamp))
             validate_poses(poses)
-            return MovingObjectArray.empty(float(stamp), self.name, self.sensor_frame)
+            return self._empty(float(stamp))
         return self.add_scan(stamp, ranges, poses)
 
     def add_scan(
@@ -215,7 +217,7 @@ class Bank:
         if self._size is None:
             self._measure_rate(stamp)
         if not self.ready:
-            return MovingObjectArray.empty(stamp, self.name, self.sensor_frame)
+            return self._empty(stamp)
         return self._report()
 
     # ------------------------------------------------------------- checking
@@ -323,7 +325,9 @@ class Bank:
         batch = getattr(self.confidence, "batch", None)
         if batch is None:
             return self._with_user_confidence(table, names, newest.stamp, oldest.stamp, transform_ok)
-        confidence = self._checked_confidence(batch(table[:, rep.WIDTH], table[:, rep.WIDTH_OLD], table[:, rep.DISTANCE], cfg, dt, transform_ok), len(table))
+        confidence = batch(table[:, rep.WIDTH], table[:, rep.WIDTH_OLD], table[:, rep.DISTANCE], cfg, dt, transform_ok)
+        if not isinstance(self.confidence, _OWN_CONFIDENCES):
+            confidence = self._checked_confidence(confidence, len(table))
         reported = confidence >= cfg.th_conf_min
         if not reported.all():
             table, confidence = table[reported], confidence[reported]
@@ -341,10 +345,7 @@ class Bank:
         confidence: np.ndarray | None = None,
     ) -> MovingObjectArray:
         """The MovingObjectArray of the objects whose rows (see :mod:`detector.reporting`) make ``table``."""
-        frames = {}
-        for i, name in enumerate(names):
-            col = FIXED_COLUMNS + FRAME_COLUMNS * i
-            frames[name] = FrameColumns(table[:, col : col + 2], table[:, col + 2 : col + 4], table[:, col + 4 : col + 6])
+        frames = TableFrames(table, names, FIXED_COLUMNS, FRAME_COLUMNS)
         return MovingObjectArray(
             stamp=stamp,
             stamp_old=stamp_old,
@@ -378,8 +379,10 @@ class Bank:
         reported = confidence >= self.config.th_conf_min
         return array if reported.all() else array.select(reported)
 
-    def _empty(self) -> MovingObjectArray:
-        return MovingObjectArray.empty(self._slots[-1].stamp, self.name, self.sensor_frame)
+    def _empty(self, stamp: float | None = None) -> MovingObjectArray:
+        """No objects at ``stamp`` (the newest scan's by default)."""
+        stamp = self._slots[-1].stamp if stamp is None else stamp
+        return self._no_objects._replace(stamp=stamp, stamp_old=stamp)
 
     def _checked_confidence(self, values: Any, count: int) -> np.ndarray:
         values = np.asarray(values, dtype=float)

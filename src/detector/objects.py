@@ -120,6 +120,37 @@ class FrameColumns:
         return np.divide(self.velocities, speed, out=np.zeros_like(self.velocities), where=speed > 0)
 
 
+class TableFrames(Mapping[str, FrameColumns]):
+    """Frames whose columns are blocks of one table: for frame ``i`` of ``names``, position,
+    velocity and closest point are the six columns from ``first + width * i``.
+
+    The :class:`FrameColumns` of a frame are made when it is first read.
+    """
+
+    def __init__(self, table: np.ndarray, names: Sequence[str], first: int, width: int) -> None:
+        self._table, self._names, self._first, self._width = table, tuple(names), first, width
+        self._made: dict[str, FrameColumns] = {}
+
+    def __getitem__(self, name: str) -> FrameColumns:
+        made = self._made.get(name)
+        if made is None:
+            if name not in self._names:
+                raise KeyError(name)
+            col = self._first + self._width * self._names.index(name)
+            t = self._table
+            made = self._made[name] = FrameColumns(t[:, col : col + 2], t[:, col + 2 : col + 4], t[:, col + 4 : col + 6])
+        return made
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
 _SCALAR_COLUMNS = (
     "seen_width", "angle_begin", "angle_end", "distance_at_angle_begin",
     "distance_at_angle_end", "distance", "closest_distance",

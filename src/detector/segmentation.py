@@ -98,17 +98,17 @@ def segment(
 ) -> Segments:
     """Split ``ranges`` (no return = +inf) into runs; ``unit`` is ``[ones, cos, sin]`` of the beam angles."""
     if COMPILED:
-        valid, labels, table = _segment_loop(ranges, unit[1], unit[2], dist_min, dist_max, edge_max, geometry.sees_360)
+        valid, labels, table, length, mean, mid = _segment_loop(
+            ranges, unit[1], unit[2], dist_min, dist_max, edge_max, geometry.sees_360
+        )
     else:
         valid, labels, table = _segment_arrays(ranges, geometry, unit, dist_min, dist_max, edge_max)
-    count = table.shape[0]
-    columns = np.empty((3, count + 1))
-    columns[:, :count] = table[:, 2:5].T
-    columns[:, count] = (_SENTINEL_LENGTH, np.nan, 0)
-    return Segments(
-        ranges, valid, labels,
-        length=columns[0].astype(np.intp), mean=columns[1], mid=columns[2].astype(np.intp), table=table,
-    )
+        count = table.shape[0]
+        columns = np.empty((3, count + 1))
+        columns[:, :count] = table[:, 2:5].T
+        columns[:, count] = (_SENTINEL_LENGTH, np.nan, 0)
+        length, mean, mid = columns[0].astype(np.intp), columns[1], columns[2].astype(np.intp)
+    return Segments(ranges, valid, labels, length=length, mean=mean, mid=mid, table=table)
 
 
 def _segment_arrays(
@@ -160,7 +160,7 @@ def _segment_loop(
     ranges: np.ndarray, cos: np.ndarray, sin: np.ndarray, dist_min: float, dist_max: float, edge_max: float,
     wraps: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Valid beams, labels and run table, in one pass over the beams (what numba compiles)."""
+    """Valid beams, labels, run table and the per-run columns with their sentinel, in one pass (what numba compiles)."""
     n = ranges.shape[0]
     valid = np.empty(n, dtype=np.bool_)
     labels = np.full(n, -1, dtype=np.intp)
@@ -193,8 +193,13 @@ def _segment_loop(
         first[0], first[2], first[3], first[7] = last[0], first[2] + last[2], first[3] + last[3], last[7]
         first[5] += last[5]
         first[6] += last[6]
+    length = np.empty(count + 1, dtype=np.intp)
+    mean = np.empty(count + 1)
+    mid = np.empty(count + 1, dtype=np.intp)
     for k in range(count):
         row = table[k]
         row[3] /= row[2]
         row[4] = (row[0] + (row[2] - 1) // 2) % n
-    return valid, labels, table[:count].copy()
+        length[k], mean[k], mid[k] = int(row[2]), row[3], int(row[4])
+    length[count], mean[count], mid[count] = _SENTINEL_LENGTH, np.nan, 0
+    return valid, labels, table[:count].copy(), length, mean, mid
