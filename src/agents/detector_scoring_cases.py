@@ -170,6 +170,8 @@ class Scene:
                 yield self._frame(s, stamp)
 
     def _frame(self, source: Source, stamp: float) -> Frame:
+        from mof_env.geometry import compose, relative
+
         world = self.world
         robot_map = world.robot_pose_at(stamp)
         positions, velocities, headings = world.obstacle_state(stamp)
@@ -199,24 +201,6 @@ def in_view(centre: np.ndarray, radius: float, sensor: Pose2D, fov: float, view_
     bearing = math.atan2(dy, dx) - sensor[2]
     bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
     return abs(bearing) + math.asin(radius / d) <= 0.5 * fov
-
-
-def compose(parent: Pose2D, child: Pose2D) -> Pose2D:
-    """``child`` (given in ``parent``'s frame) in ``parent``'s parent frame."""
-    x, y, yaw = parent
-    c, s = math.cos(yaw), math.sin(yaw)
-    return (x + c * child[0] - s * child[1], y + s * child[0] + c * child[1], _wrap(yaw + child[2]))
-
-
-def relative(parent: Pose2D, pose: Pose2D) -> Pose2D:
-    """``pose`` (in the world) in the frame ``parent`` (in the world)."""
-    dx, dy = pose[0] - parent[0], pose[1] - parent[1]
-    c, s = math.cos(parent[2]), math.sin(parent[2])
-    return (c * dx + s * dy, -s * dx + c * dy, _wrap(pose[2] - parent[2]))
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def _legs(spec: ObstacleSpec, horizon: float) -> list[Leg]:
