@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from detector.compile import njit
+
 if TYPE_CHECKING:
     from detector.config import BankConfig
     from detector.objects import MovingObject
@@ -62,15 +64,21 @@ class PaperConfidence:
     ) -> np.ndarray:
         dt_term = (-10.0 / 3.0) * (dt - 0.2) * (dt - 0.8)
         value = (0.5 if transform_ok else 0.0) + dt_term + config.base_confidence
-        change = np.abs(width - width_old)
-        if config.width_slack > 0:
-            change -= config.width_slack * distance
-            np.maximum(change, 0.0, out=change)
-        # alpha * (value - 5 change), clamped to [0, 1], in place on the one temporary.
-        change *= -5.0 * config.alpha
-        change += config.alpha * value
-        np.maximum(change, 0.0, out=change)
-        return np.minimum(change, 1.0, out=change)
+        return _eq1(width, width_old, distance, value, config.alpha, config.width_slack)
+
+
+@njit
+def _eq1(
+    width: np.ndarray, width_old: np.ndarray, distance: np.ndarray, value: float, alpha: float, slack: float
+) -> np.ndarray:
+    """``clamp01(alpha * (value - 5 * width change))``, the change less ``slack * distance``, per object."""
+    out = np.empty(width.shape[0])
+    for k in range(width.shape[0]):
+        change = abs(width[k] - width_old[k])
+        if slack > 0.0:
+            change = max(change - slack * distance[k], 0.0)
+        out[k] = min(max(alpha * (value - 5.0 * change), 0.0), 1.0)
+    return out
 
 
 class ConstantConfidence:

@@ -172,15 +172,23 @@ def _segment_loop(
         if not valid[i]:
             continue
         if i > 0 and valid[i - 1] and abs(r - ranges[i - 1]) <= edge_max:
-            row = table[run]
-            row[1], row[2], row[3], row[8] = i, row[2] + 1, row[3] + r, r
-            row[5] += r * cos[i]
-            row[6] += r * sin[i]
+            table[run, 1] = i
+            table[run, 2] += 1
+            table[run, 3] += r
+            table[run, 5] += r * cos[i]
+            table[run, 6] += r * sin[i]
+            table[run, 8] = r
         else:
             run += 1
-            row = table[run]
-            row[0], row[1], row[2], row[3], row[4] = i, i, 1, r, 0
-            row[5], row[6], row[7], row[8] = r * cos[i], r * sin[i], r, r
+            table[run, 0] = i
+            table[run, 1] = i
+            table[run, 2] = 1
+            table[run, 3] = r
+            table[run, 4] = 0
+            table[run, 5] = r * cos[i]
+            table[run, 6] = r * sin[i]
+            table[run, 7] = r
+            table[run, 8] = r
         labels[i] = run
     count = run + 1
     if count >= 2 and wraps and valid[0] and valid[n - 1] and abs(ranges[0] - ranges[n - 1]) <= edge_max:
