@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ _STILL = 1e-6  # below this relative motion (m, rad) the sensor is taken as not 
 # moves slower than the centre (an object crossing close by).
 _PREFILTER = {"surface": 1.0, "centre": 0.5}
 _STILL_POSE = (0.0, 0.0, 0.0)
+_NO_POSES = np.empty((0, 4))
 _OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)  # their results need no checking
 
 
@@ -40,6 +42,15 @@ class _Slot:
     segments: Segments
     poses: dict[str, Pose2D]
     parent: np.ndarray
+
+    @functools.cached_property
+    def _trig(self) -> dict[str, tuple[float, float, float, float]]:
+        return {f: (x, y, math.cos(yaw), math.sin(yaw)) for f, (x, y, yaw) in self.poses.items()}
+
+    def pose_rows(self, names: list[str]) -> np.ndarray:
+        """(F, 4) rows of x, y, cos yaw, sin yaw of the posed frames among ``names`` (after the sensor's)."""
+        trig = self._trig
+        return np.array([trig[f] for f in names[1:]]) if len(names) > 1 else _NO_POSES
 
 
 class Bank:
@@ -107,6 +118,7 @@ class Bank:
         self._count = 0
         self.projection: CloudProjection | None = None
         self._no_objects = MovingObjectArray.empty(0.0, name, sensor_frame)
+        self._plans: dict[tuple[tuple[str, ...], tuple[str, ...]], tuple[list[str], int, bool]] = {}
 
     @classmethod
     def for_cloud(cls, config: BankConfig | None, projection: CloudProjection, **kwargs: Any) -> Bank:
@@ -300,11 +312,10 @@ class Bank:
             return self._empty()
         cfg = self.config
         dt = newest.stamp - oldest.stamp
-        names = [self.sensor_frame] + [f for f in newest.poses if f in oldest.poses]
-        world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), -1)
+        names, world, transform_ok = self._frame_plan(tuple(newest.poses), tuple(oldest.poses))
         moved = self._motion(oldest.poses, newest.poses) if cfg.shadow_suppression else None
         g = self.geometry
-        new_poses, old_poses = _pose_rows(newest.poses, names), _pose_rows(oldest.poses, names)
+        new_poses, old_poses = newest.pose_rows(names), oldest.pose_rows(names)
         if COMPILED:
             data = (new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges,
                     self._unit[1], self._unit[2], new_poses, old_poses)
@@ -321,7 +332,6 @@ class Bank:
         )
         if not len(table):
             return self._empty()
-        transform_ok = all(f in names for f in self.frames)
         batch = getattr(self.confidence, "batch", None)
         if batch is None:
             return self._with_user_confidence(table, names, newest.stamp, oldest.stamp, transform_ok)
@@ -379,6 +389,17 @@ class Bank:
         reported = confidence >= self.config.th_conf_min
         return array if reported.all() else array.select(reported)
 
+    def _frame_plan(self, new_frames: tuple[str, ...], old_frames: tuple[str, ...]) -> tuple[list[str], int, bool]:
+        """Frames posed at both ends (the sensor's first), the index of the world frame among
+        the posed ones (-1: none), and whether every requested frame is there; cached per frame set."""
+        key = (new_frames, old_frames)
+        plan = self._plans.get(key)
+        if plan is None:
+            names = [self.sensor_frame] + [f for f in new_frames if f in old_frames]
+            world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), -1)
+            plan = self._plans[key] = (names, world, all(f in names for f in self.frames))
+        return plan
+
     def _empty(self, stamp: float | None = None) -> MovingObjectArray:
         """No objects at ``stamp`` (the newest scan's by default)."""
         stamp = self._slots[-1].stamp if stamp is None else stamp
@@ -389,12 +410,6 @@ class Bank:
         if values.shape != (count,) or not np.isfinite(values).all():
             raise ValueError(f"{self.name}: the confidence function must return one finite number per object")
         return values
-
-
-def _pose_rows(poses: dict[str, Pose2D], names: list[str]) -> np.ndarray:
-    """(F, 4) rows of x, y, cos yaw, sin yaw of the posed frames among ``names`` (after the sensor's)."""
-    rows = [(x, y, math.cos(yaw), math.sin(yaw)) for x, y, yaw in (poses[name] for name in names[1:])]
-    return np.array(rows) if rows else np.empty((0, 4))
 
 
 def _checked_geometry(angle_min: float, angle_increment: float, n_points: int) -> ScanGeometry:
