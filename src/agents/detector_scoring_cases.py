@@ -240,5 +240,5 @@ def _room(spec: ObstacleSpec, start: Pose2D, horizon: float) -> StaticMap:
 
 __all__ = [
     "CAMERA_HEIGHT_BAND", "Case", "Frame", "QUICK_CASES", "SOURCES", "Scene", "Source",
-    "all_cases", "compose", "in_view", "relative", "select_cases",
+    "all_cases", "in_view", "select_cases",
 ]
