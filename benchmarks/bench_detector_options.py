@@ -36,26 +36,17 @@ RATE = 11.0
 STILL = (0.0, 0.0, 0.0)
 
 
-def crossing_scene(seed: int = 0):
+def walker_scene(x: float, y0: float, speed: float, room: tuple[float, float], scans: int, seed: int):
+    """One 0.3 m walker at ``x`` going +y from ``y0`` at ``speed`` in a walled room, seen by a still sensor."""
     rng = np.random.default_rng(seed)
-    walls = room_walls(5.0, 4.0)
-    velocity = np.array([[0.0, 2.0]])
-    for k in range(30):
+    walls = room_walls(*room)
+    velocity = np.array([[0.0, speed]])
+    for k in range(scans):
         t = k / RATE
-        people = np.array([[1.2, -1.6 + 2.0 * t]])
+        people = np.array([[x, y0 + speed * t]])
         ranges = scan(ANGLES, circles=[(*people[0], 0.3)], walls=walls)
-        yield t, ranges + rng.normal(0.0, 0.01, N), STILL, people, velocity, [visible(STILL, people[0], 0.3, ranges, ANGLES)]
-
-
-def shadow_scene(seed: int = 3):
-    rng = np.random.default_rng(seed)
-    walls = room_walls(3.0, 3.0)
-    velocity = np.array([[0.0, 1.0]])
-    for k in range(40):
-        t = k / RATE
-        people = np.array([[2.0, -2.0 + 1.0 * t]])
-        ranges = scan(ANGLES, circles=[(*people[0], 0.3)], walls=walls)
-        yield t, ranges + rng.normal(0.0, 0.01, N), STILL, people, velocity, [True]
+        seen = [visible(STILL, people[0], 0.3, ranges, ANGLES)]
+        yield t, ranges + rng.normal(0.0, 0.01, N), STILL, people, velocity, seen
 
 
 def score(config: BankConfig, scene) -> tuple[float, float, float, float]:
@@ -77,8 +68,8 @@ def configurations() -> dict[str, BankConfig]:
 
 def main() -> None:
     scenes = {
-        "crossing 1.2 m at 2 m/s": crossing_scene,
-        "walker before a wall (shadow)": shadow_scene,
+        "crossing 1.2 m at 2 m/s": lambda: walker_scene(1.2, -1.6, 2.0, (5.0, 4.0), 30, seed=0),
+        "walker before a wall (shadow)": lambda: walker_scene(2.0, -2.0, 1.0, (3.0, 3.0), 40, seed=3),
         "driving 1 m/s, straight": lambda: driving_scene(ANGLES, speed=1.0, yaw_rate=0.0),
         "driving 1 m/s, turning 1 rad/s": lambda: driving_scene(ANGLES, speed=1.0, yaw_rate=1.0),
     }
