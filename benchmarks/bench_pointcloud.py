@@ -2,11 +2,13 @@
 
 Clouds of random points in a depth camera's frustum (87 x 58 degrees, depth
 0.3-6 m, 5 % invalid NaN points, optical frame) with a fixed seed, projected
-onto 360 bins over 180 degrees with and without a voxel leaf. Each row gives
-the median and 90th percentile of ``CloudProjection.project`` and, measured
-in the same run, a baseline: the straightforward vectorisation (float64,
-one pass, every voxel repeated over each of its bins, then
-``np.minimum.at``). Both must give the same ranges. One process, one core.
+onto 360 bins over 180 degrees with and without a voxel leaf, each bin
+reporting its closest range or (``surface_depth`` 0.3 m) the mean range of
+its nearest surface. Each row gives the median and 90th percentile of
+``CloudProjection.project`` and, measured in the same run, a baseline: the
+straightforward vectorisation of the closest range (float64, one pass, every
+voxel repeated over each of its bins, then ``np.minimum.at``). Closest ranges
+must equal the baseline's. One process, one core.
 
     python benchmarks/bench_pointcloud.py [--runs 30]
 """
@@ -27,6 +29,7 @@ TARGET_MS = 5.0
 """Projection of 300,000 points."""
 SIZES = (100_000, 300_000)
 LEAVES = (0.0, 0.05)
+SURFACE_DEPTHS = (0.0, 0.3)
 SEED = 20240611
 
 
@@ -105,20 +108,22 @@ def main() -> None:
 
     print(f"CloudProjection.project: optical frame, 360 bins over 180 deg, height band [-0.3, 1.2] m; "
           f"{args.runs} runs per row, numpy {np.__version__}\n")
-    header = ("points", "leaf (m)", "median ms", "p90 ms", "Mpoints/s", "baseline ms", "speed-up", "target")
+    header = ("points", "leaf (m)", "bin range", "median ms", "p90 ms", "Mpoints/s", "baseline ms", "speed-up", "target")
     print("| " + " | ".join(header) + " |")
     print("|" + "|".join("-" * (len(h) + 2) for h in header) + "|")
     for n, points in clouds.items():
         for leaf in LEAVES:
-            projection = CloudProjection(z_min=-0.3, z_max=1.2, leaf=leaf, optical=True)
-            fast = projection.project(points)
-            if not np.allclose(fast, baseline_projection(projection, points), rtol=1e-5):
-                raise SystemExit(f"projection and baseline disagree for {n} points, leaf {leaf}")
-            med, p90 = timings(lambda: projection.project(points), args.runs)
-            base, _ = timings(lambda: baseline_projection(projection, points), args.runs)
-            target = f"<= {TARGET_MS:.0f} ms {'yes' if med <= TARGET_MS else 'NO'}" if n == 300_000 else ""
-            print(f"| {n:>6,} | {leaf:>8.2f} | {med:>9.2f} | {p90:>6.2f} | {n / med / 1e3:>9.0f} "
-                  f"| {base:>11.2f} | {base / med:>7.1f}x | {target:>6} |")
+            for depth in SURFACE_DEPTHS:
+                projection = CloudProjection(z_min=-0.3, z_max=1.2, leaf=leaf, optical=True, surface_depth=depth)
+                fast = projection.project(points)
+                if depth == 0 and not np.allclose(fast, baseline_projection(projection, points), rtol=1e-5):
+                    raise SystemExit(f"projection and baseline disagree for {n} points, leaf {leaf}")
+                med, p90 = timings(lambda: projection.project(points), args.runs)
+                base, _ = timings(lambda: baseline_projection(projection, points), args.runs)
+                target = f"<= {TARGET_MS:.0f} ms {'yes' if med <= TARGET_MS else 'NO'}" if n == 300_000 else ""
+                kind = "closest" if depth == 0 else f"surface {depth:.1f} m"
+                print(f"| {n:>6,} | {leaf:>8.2f} | {kind:>13} | {med:>9.2f} | {p90:>6.2f} | {n / med / 1e3:>9.0f} "
+                      f"| {base:>11.2f} | {base / med:>7.1f}x | {target:>6} |")
 
     record = pointcloud2_record(clouds[300_000])
     med, p90 = timings(lambda: points_from_pointcloud2(record), args.runs)

@@ -372,6 +372,13 @@ def test_a_bad_cloud_projection_file_is_refused_before_reading(
     assert status == 1 and "z_max" in stderr
 
 
+def test_clouds_default_to_the_projects_depth_camera_bins() -> None:
+    from agents.detect_command import DEFAULT_CLOUD_PROJECTION
+    from detector.pointcloud import DEPTH_CAMERA_SURFACE
+
+    assert DEFAULT_CLOUD_PROJECTION.items() >= DEPTH_CAMERA_SURFACE.items()
+
+
 def test_mof_without_a_command_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as info:
         main([])

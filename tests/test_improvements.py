@@ -71,3 +71,33 @@ def test_shadow_suppression_keeps_walls_behind_a_walker_still():
     assert suppressed[0] == 1.0 and plain[0] == 1.0
     assert paper[1] > 0.5 and plain[1] > 0.5  # the wall next to the shadow "moves"
     assert suppressed[1] <= 0.05
+
+
+def test_move_beams_keeps_a_still_object_with_a_flickering_edge_beam_still():
+    """A still 0.7 m object 5 m away whose edge beams graze it: with range noise they come and go, the run's
+    centre jumps by half a beam gap and, over the bank's span, seems to move at about 0.2 m/s."""
+    rng = np.random.default_rng(5)
+    poses = dict.fromkeys(("base_link", "odom", "map"), (0.0, 0.0, 0.0))
+
+    def reports(config, centre_at):
+        b = bank(config)
+        count = scans = 0
+        for k in range(60):
+            t = k / 11
+            ranges = scan(ANGLES, circles=[(*centre_at(t), 0.35)], walls=[]) + rng.normal(0.0, 0.01, N)
+            out = b.add_scan(t, ranges, poses=poses)
+            if b.ready:
+                scans += 1
+                count += len(out)
+        return count / scans
+
+    def still(t):
+        return (5.0, 0.0)
+
+    def walking(t):
+        return (5.0, -1.5 + 0.5 * t)
+
+    ours = BankConfig.lidar(bank_size=6)
+    assert reports(ours.replace(move_beams=0.0), still) > 0.05
+    assert reports(ours, still) == 0.0
+    assert reports(ours, walking) >= 0.95

@@ -31,36 +31,56 @@ def corner_angles(x: float, y: float, leaf: float) -> list[float]:
     return [math.atan2(y + dy, x + dx) for dx in (-h, h) for dy in (-h, h)]
 
 
-def brute_force(projection: CloudProjection, points: np.ndarray) -> np.ndarray:
-    """Per-point loop: each voxel's extent from the angles of its four corners."""
+def covered_bins(projection: CloudProjection, point: np.ndarray) -> tuple[float, set[int]]:
+    """One point's range and the bins its voxel covers (empty when it is dropped), from its four corners."""
     n, da, edge0 = projection.n_bins, projection.angle_increment, -projection.fov / 2
-    out = [math.inf] * n
-    for x, y, z in points:
-        if projection.optical:
-            x, y, z = z, -x, -y
-        if not all(math.isfinite(v) for v in (x, y, z)) or not projection.z_min <= z <= projection.z_max:
-            continue
-        r = math.hypot(x, y)
-        if r <= projection.range_min or (projection.range_max is not None and r > projection.range_max):
-            continue
-        h = projection.leaf / 2
-        if h > 0 and abs(x) <= h and abs(y) <= h:
-            out = [min(o, r) for o in out]
-            continue
-        centre = math.atan2(y, x)
-        # corner angles relative to the centre direction, in (-pi, pi)
-        rel = [math.remainder(a - centre, 2 * math.pi) for a in corner_angles(x, y, projection.leaf)]
-        low, high = centre + min(rel), centre + max(rel)
-        covered = set()
-        for turn in (-2 * math.pi, 0.0, 2 * math.pi):
-            for b in range(math.floor((low + turn - edge0) / da), math.floor((high + turn - edge0) / da) + 1):
-                if projection.sees_360:
-                    covered.add(b % n)
-                elif 0 <= b < n:
-                    covered.add(b)
+    x, y, z = point
+    if projection.optical:
+        x, y, z = z, -x, -y
+    if not all(math.isfinite(v) for v in (x, y, z)) or not projection.z_min <= z <= projection.z_max:
+        return math.inf, set()
+    r = math.hypot(x, y)
+    if r <= projection.range_min or (projection.range_max is not None and r > projection.range_max):
+        return math.inf, set()
+    h = projection.leaf / 2
+    if h > 0 and abs(x) <= h and abs(y) <= h:
+        return r, set(range(n))
+    centre = math.atan2(y, x)
+    # corner angles relative to the centre direction, in (-pi, pi)
+    rel = [math.remainder(a - centre, 2 * math.pi) for a in corner_angles(x, y, projection.leaf)]
+    low, high = centre + min(rel), centre + max(rel)
+    covered = set()
+    for turn in (-2 * math.pi, 0.0, 2 * math.pi):
+        for b in range(math.floor((low + turn - edge0) / da), math.floor((high + turn - edge0) / da) + 1):
+            if projection.sees_360:
+                covered.add(b % n)
+            elif 0 <= b < n:
+                covered.add(b)
+    return r, covered
+
+
+def brute_force(projection: CloudProjection, points: np.ndarray) -> np.ndarray:
+    """Per-point loop: the closest range per bin."""
+    out = [math.inf] * projection.n_bins
+    for point in points:
+        r, covered = covered_bins(projection, point)
         for b in covered:
             out[b] = min(out[b], r)
     return np.array(out)
+
+
+def brute_force_surface(projection: CloudProjection, points: np.ndarray) -> np.ndarray:
+    """Per-point loop: per bin, the mean range of the voxels within surface_depth of the closest range of each bin they cover."""
+    closest = brute_force(projection, points)
+    total, count = np.zeros(projection.n_bins), np.zeros(projection.n_bins)
+    for point in points:
+        r, covered = covered_bins(projection, point)
+        nearest = min((closest[b] for b in covered), default=math.inf)
+        if r <= nearest + projection.surface_depth + projection.surface_growth * nearest**2:
+            for b in covered:
+                total[b] += r
+                count[b] += 1
+    return np.where(count > 0, total / np.maximum(count, 1), closest)
 
 
 # ----------------------------------------------------------------- geometry
@@ -229,6 +249,51 @@ def test_matches_a_per_point_loop_on_random_clouds() -> None:
         np.testing.assert_allclose(p.project(points), brute_force(p, points), rtol=1e-5)
 
 
+def test_surface_means_match_a_per_point_loop_on_random_clouds() -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(120):
+        points = rng.uniform(-3, 3, (int(rng.integers(1, 40)), 3))
+        points[rng.random(points.shape[0]) < 0.1, int(rng.integers(0, 3))] = np.nan
+        p = CloudProjection(
+            z_min=-1.0,
+            z_max=1.5,
+            leaf=float(rng.choice([0.0, 0.05, 0.4, 1.0])),
+            fov=float(rng.choice([math.pi, 2 * math.pi, math.radians(270), 1.0])),
+            n_bins=int(rng.choice([7, 100, 360])),
+            optical=bool(rng.random() < 0.3),
+            range_max=float(rng.choice([2.5, 10.0])),
+            surface_depth=float(rng.choice([0.05, 0.5, 3.0])),
+            surface_growth=float(rng.choice([0.0, 0.05])),
+        )
+        np.testing.assert_allclose(p.project(points), brute_force_surface(p, points), rtol=1e-5)
+
+
+def test_surface_mean_cancels_the_pull_of_depth_noise() -> None:
+    """A wall 4 m ahead seen with 8 cm depth noise: the closest point per bin sits ~2 sigma short, the mean does not."""
+    rng = np.random.default_rng(2)
+    angle = rng.uniform(-0.5, 0.5, 20_000)
+    r = 4.0 / np.cos(angle) + rng.normal(0.0, 0.08, angle.size)
+    points = np.column_stack([r * np.cos(angle), r * np.sin(angle), np.zeros_like(r)])
+    errors = {}
+    for depth in (0.0, 0.3):
+        p = CloudProjection(z_min=-1, z_max=1, surface_depth=depth)
+        centres = p.angle_min + p.angle_increment * np.arange(p.n_bins)
+        inside = np.abs(centres) < 0.45
+        errors[depth] = np.median(p.project(points)[inside] - 4.0 / np.cos(centres[inside]))
+    assert errors[0.0] < -0.15
+    assert abs(errors[0.3]) < 0.03
+
+
+def test_surface_mean_keeps_a_far_surface_out_of_a_near_one() -> None:
+    """An object at 2 m in front of a wall at 3 m, in the same bins: the bins report the object's mean range."""
+    near = np.column_stack([np.linspace(1.98, 2.02, 50), np.full(50, 0.01), np.zeros(50)])
+    far = np.column_stack([np.full(50, 3.0), np.full(50, 0.015), np.zeros(50)])
+    p = CloudProjection(z_min=-1, z_max=1, fov=math.pi, n_bins=90, surface_depth=0.3)
+    ranges = p.project(np.vstack([near, far]))
+    both = np.flatnonzero(np.isfinite(ranges))
+    np.testing.assert_allclose(ranges[both], np.hypot(near[:, 0], near[:, 1]).mean(), rtol=1e-5)
+
+
 def test_large_cloud_equals_the_minimum_of_its_parts() -> None:
     """Clouds larger than one internal chunk reduce across chunks like one pass would."""
     rng = np.random.default_rng(3)
@@ -272,6 +337,10 @@ def test_non_float_points_are_rejected() -> None:
         (dict(z_min="0", z_max=1.0), TypeError, "z_min"),
         (dict(z_min=0.0, z_max=1.0, range_min=-1.0), ValueError, "range_min"),
         (dict(z_min=0.0, z_max=1.0, range_min=2.0, range_max=1.0), ValueError, "range_max"),
+        (dict(z_min=0.0, z_max=1.0, surface_depth=-0.1), ValueError, "surface_depth"),
+        (dict(z_min=0.0, z_max=1.0, surface_depth=math.inf), ValueError, "surface_depth"),
+        (dict(z_min=0.0, z_max=1.0, surface_depth=0.1, surface_growth=-0.1), ValueError, "surface_growth"),
+        (dict(z_min=0.0, z_max=1.0, surface_growth=0.1), ValueError, "surface_growth"),
     ],
 )
 def test_invalid_settings_name_the_field(values: dict, error: type, field: str) -> None:

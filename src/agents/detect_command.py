@@ -29,8 +29,11 @@ if TYPE_CHECKING:
 Pose2D = tuple[float, float, float]
 CONFIG_CHOICES = ("default", "paper")
 WORLD_AND_BASE_FRAMES = ("base_link", "odom", "map")
-DEFAULT_CLOUD_PROJECTION: dict[str, float | int] = dict(z_min=-0.1, z_max=0.5, leaf=0.02, n_bins=360)
-"""Point clouds: keep points from 0.1 m below to 0.5 m above the sensor, 2 cm voxels, 180 deg in 360 bins."""
+DEFAULT_CLOUD_PROJECTION: dict[str, float | int] = dict(
+    z_min=-0.1, z_max=0.5, leaf=0.02, n_bins=360, surface_depth=0.15, surface_growth=0.012,
+)
+"""Point clouds: keep points from 0.1 m below to 0.5 m above the sensor, 2 cm voxels, 180 deg in 360 bins,
+each bin the mean of its nearest surface (``detector.pointcloud.DEPTH_CAMERA_SURFACE``)."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -28,6 +28,7 @@ and as eligible when it is eligible for either sensor.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from detector import Bank, BankConfig, ConfidenceEnhancer, MovingObjectArray, bank_size_for_rate
-from detector.pointcloud import CloudProjection
+from detector.pointcloud import DEPTH_CAMERA_SURFACE, CloudProjection
 
 ELIGIBLE_SPEED = 0.2
 """Least mean speed (m/s) over the bank's span for the object to count as one that must be reported."""
@@ -94,6 +95,10 @@ class StreamScorer:
     def __init__(self, configs: Mapping[str, BankConfig], geometry: SensorGeometry, radius: float) -> None:
         g = geometry
         sized = {s: _sized(configs[s], g.rates[s]) for s in ("lidar", "camera")}
+        paper = {s: c.name.startswith("paper") for s, c in configs.items()}
+        # The paper's projection keeps each bin's closest point; the project's reports its nearest surface's mean.
+        surface = {} if paper["camera"] else DEPTH_CAMERA_SURFACE
+        projection = dataclasses.replace(g.camera_projection, **surface)
         self.banks = {
             "lidar": Bank(
                 sized["lidar"], angle_min=g.lidar_angle_min, angle_increment=g.lidar_angle_increment,
@@ -101,12 +106,12 @@ class StreamScorer:
                 sensor_frame="laser", name="lidar",
             ),
             "camera": Bank.for_cloud(
-                sized["camera"], g.camera_projection, range_min=g.camera_range[0], range_max=g.camera_range[1],
+                sized["camera"], projection, range_min=g.camera_range[0], range_max=g.camera_range[1],
                 sensor_frame="camera", name="camera",
             ),
         }
         # The paper's presets go with the paper's Algorithm 2 (no extrapolation between stamps).
-        extrapolate = not all(c.name.startswith("paper") for c in configs.values())
+        extrapolate = not all(paper.values())
         self.enhancer = ConfidenceEnhancer(["lidar", "camera"], th_dt=FUSED_DT, extrapolate=extrapolate)
         # Confidences are often capped at 1 already, so agreement is read from a second enhancer fed
         # every object at confidence 0.5: a matched object comes out at 1.

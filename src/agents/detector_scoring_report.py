@@ -156,10 +156,11 @@ def write_markdown(report: BenchReport, path: Path, command: str | None) -> Path
     """The summary, the targets check, the resource figures and the full table, in Markdown."""
     lines = [f"Made by: `{command}`" if command else "Made by a call of `agents.bench_detector.run_benchmark`.", ""]
     lines += ["## Summary", "", *summary_lines(report), "", "## Targets missed by the project defaults", ""]
-    for stream in STREAMS:
-        for metric, failures in target_failures(report, stream).items():
-            if failures:
-                lines.append(f"- {stream}, {metric}: " + ", ".join(failures))
+    missed = [
+        f"- {stream}, {metric}: " + ", ".join(failures)
+        for stream in STREAMS for metric, failures in target_failures(report, stream).items() if failures
+    ]
+    lines += missed or ["None: every stream meets every target in every case."]
     if report.resources:
         lines += ["", "## Resources", "", *resource_lines(report.resources)]
     lines += ["", "## Every case", "", *table_lines(report), ""]

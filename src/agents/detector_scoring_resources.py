@@ -73,7 +73,7 @@ def _record(directory: Path, configs: Mapping[str, Any]) -> dict[str, float]:
     setup = {
         "lidar": dict(angle_min=geometry.lidar_angle_min, angle_increment=geometry.lidar_angle_increment,
                       n_points=geometry.lidar_beams, range_min=geometry.lidar_range[0], range_max=geometry.lidar_range[1]),
-        "camera": geometry.camera_projection,
+        "camera": scorer.banks["camera"].projection,
         "camera_range": geometry.camera_range,
         "configs": {s: scorer.banks[s].config for s in ENHANCER_SOURCES},
         "index": index,

@@ -325,7 +325,7 @@ class Bank:
             data = (new_table, old_table, runs.tolist(), old_runs[runs].tolist(), new_r, old_r,
                     self._cos, self._sin, new_poses.tolist(), old_poses.tolist())
         table = report_rows(
-            *data, world, dt, cfg.th_speed_min, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
+            *data, world, dt, cfg.th_speed_min, cfg.move_beams, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
             cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
             cfg.static_tolerance, cfg.static_fraction, np.array(moved or _STILL_POSE), moved is not None,
             g.angle_min, g.angle_increment,

@@ -44,6 +44,9 @@ class BankConfig:
     """Objects with a lower confidence are not reported."""
     th_speed_min: float = 0.1
     """Objects slower than this (in the world-fixed frame when one is given) are not moving."""
+    move_beams: float = 0.0
+    """Objects that moved less than this many beam gaps at their range are not moving either: a beam
+    more or less at a run's end shifts its centre by half a gap, so this much motion is not seen."""
     base_confidence: float = 0.3
     """Trust in the sensor used by the paper's confidence (0.3 lidar, 0.4 camera)."""
     width_slack: float = 0.0
@@ -83,6 +86,7 @@ class BankConfig:
         _check_positive_int("th_width_max", self.th_width_max, minimum=0)
         _check_range("th_conf_min", self.th_conf_min, 0.0, 1.0)
         _check_range("th_speed_min", self.th_speed_min, 0.0, math.inf)
+        _check_range("move_beams", self.move_beams, 0.0, math.inf)
         _check_range("base_confidence", self.base_confidence, 0.0, 1.0)
         _check_range("width_slack", self.width_slack, 0.0, math.pi)
         if self.position_estimate not in ("surface", "centre"):
@@ -131,8 +135,10 @@ class BankConfig:
     def camera(cls, **overrides: Any) -> BankConfig:
         """This project's default for a depth camera projected to a 2D bank."""
         # Two bins of the paper's 180-degree, 360-bin projection; range jumps and static
-        # tolerance that follow a depth camera's noise, which grows with the square of depth.
-        camera = {"width_slack": 0.0175, "th_edge_max": 0.3, "static_tolerance": 0.15, "name": "camera"}
+        # tolerance that follow a depth camera's noise, which grows with the square of depth
+        # (to 0.19 m at 6.2 m for 5 mm at 1 m: farther, walls break into pieces that seem to move).
+        camera = {"width_slack": 0.0175, "th_edge_max": 0.3, "static_tolerance": 0.15, "th_dist_max": 6.2,
+                  "name": "camera"}
         return cls.paper_pointcloud(**(_IMPROVEMENTS | camera | overrides))
 
     # ------------------------------------------------------------ conversions
@@ -156,6 +162,7 @@ class BankConfig:
 
 
 _IMPROVEMENTS: dict[str, Any] = dict(
+    move_beams=1.25,
     position_estimate="centre",
     shadow_suppression=True,
     ego_compensation=True,

@@ -4,7 +4,12 @@ A :class:`CloudProjection` keeps the points of a height band, drops their
 height and maps each one, seen as a square voxel of side ``leaf`` (centred on
 the point, sides along the body x and y axes), onto every angular bin the
 voxel covers as seen from the sensor, with the point's own range; each bin
-keeps the closest range. A voxel around the sensor covers every bin. Bin ``i`` covers ``[-fov/2 + i*da, -fov/2 + (i+1)*da)`` with
+keeps the closest range (the paper), or with ``surface_depth`` the mean range
+of the points lying within that depth of the closest one. Depth noise pulls the
+closest of a bin's points toward the sensor by about two standard deviations
+(13 cm at 4 m for a stereo camera); the mean of the nearest surface does not
+move. A voxel around the sensor covers every bin. Bin ``i`` covers
+``[-fov/2 + i*da, -fov/2 + (i+1)*da)`` with
 ``da = fov / n_bins``; the bank reads it as beam ``i`` at the bin's centre,
 ``angle_min + i*da`` with ``angle_min = -fov/2 + da/2``.
 
@@ -29,6 +34,10 @@ _CHUNK = 1 << 15
 
 _F32 = np.float32
 _F32_MAX = np.finfo(_F32).max
+
+DEPTH_CAMERA_SURFACE: dict[str, float] = {"surface_depth": 0.15, "surface_growth": 0.012}
+"""This project's bin range for depth cameras: the mean of the nearest surface, within 0.15 m + 1.2 % of
+the squared range; about 2.4 standard deviations of a stereo camera's noise of 5 mm at 1 m (5 cm at 3 m)."""
 
 # sensor_msgs/PointField datatypes this module reads (FLOAT32, FLOAT64).
 _FIELD_TYPES = {7: "f4", 8: "f8"}
@@ -57,9 +66,13 @@ class CloudProjection:
     """Points at a range (in the x-y plane) of at most this are dropped; range 0 has no direction."""
     range_max: float | None = None
     """Points farther than this are dropped (``None``: no limit)."""
+    surface_depth: float = 0.0
+    """Each bin reports the mean range of its points within this depth of its closest one (0: the closest range)."""
+    surface_growth: float = 0.0
+    """Added to ``surface_depth`` per square metre of the closest range (1/m): a stereo camera's depth noise grows so."""
 
     def __post_init__(self) -> None:
-        for name in ("z_min", "z_max", "leaf", "fov", "range_min"):
+        for name in ("z_min", "z_max", "leaf", "fov", "range_min", "surface_depth", "surface_growth"):
             _check_finite(name, getattr(self, name))
         if self.z_max < self.z_min:
             raise ValueError(f"z_max ({self.z_max}) must be at least z_min ({self.z_min})")
@@ -75,6 +88,12 @@ class CloudProjection:
             raise TypeError(f"optical must be a bool, got {self.optical!r}")
         if self.range_min < 0:
             raise ValueError(f"range_min must lie in [0, inf) metres, got {self.range_min!r}")
+        if self.surface_depth < 0:
+            raise ValueError(f"surface_depth must lie in [0, inf) metres, got {self.surface_depth!r}")
+        if self.surface_growth < 0:
+            raise ValueError(f"surface_growth must lie in [0, inf) per metre, got {self.surface_growth!r}")
+        if self.surface_growth > 0 and self.surface_depth == 0:
+            raise ValueError("surface_growth needs a positive surface_depth (0 keeps each bin's closest range)")
         if self.range_max is not None:
             _check_number("range_max", self.range_max)
             if not self.range_max > self.range_min:
@@ -117,7 +136,7 @@ class CloudProjection:
 
     # ----------------------------------------------------------- projection
     def project(self, points: Any) -> np.ndarray:
-        """Closest range per bin (``n_bins`` floats, ``inf`` where no point fell).
+        """Range per bin (``n_bins`` floats, ``inf`` where no point fell): the closest, or the surface mean.
 
         ``points``: (N, 3) floating array of x, y, z in metres; rows with a
         NaN or infinite coordinate are skipped.
@@ -126,18 +145,51 @@ class CloudProjection:
         levels = _levels(self.n_bins) if self.leaf > 0 else 1
         # Smallest squared range per (level, first bin) of a block of 2**level bins.
         table = np.full(levels * self.n_bins, np.inf, dtype=_F32)
+        runs: list[_Runs] = []
         with np.errstate(invalid="ignore", over="ignore"):  # NaN and huge inputs are dropped
             for start in range(0, xyz.shape[0], _CHUNK):
-                self._add_chunk(xyz[start : start + _CHUNK], table)
-        bins = _spread_blocks(table.reshape(levels, self.n_bins), self.sees_360)
-        return np.sqrt(bins, dtype=np.float64)
+                runs.extend(self._add_chunk(xyz[start : start + _CHUNK], table))
+        closest2 = _spread_blocks(table.reshape(levels, self.n_bins), self.sees_360)
+        if self.surface_depth == 0:
+            return np.sqrt(closest2, dtype=np.float64)
+        return self._surface_means(closest2, levels, runs)
 
-    def _add_chunk(self, xyz: np.ndarray, table: np.ndarray) -> None:
+    def _add_chunk(self, xyz: np.ndarray, table: np.ndarray) -> list[_Runs]:
+        """Enter a chunk of points; the runs of bins entered, kept only when surface means need them."""
         x, y, r2 = self._kept_columns(xyz)
-        if self.leaf > 0:
-            self._add_voxels(x, y, r2, table)
-        else:
-            self._add_points(x, y, r2, table)
+        runs = self._add_voxels(x, y, r2, table) if self.leaf > 0 else self._add_points(x, y, r2, table)
+        return runs if self.surface_depth > 0 else []
+
+    def _surface_means(self, closest2: np.ndarray, levels: int, runs: list[_Runs]) -> np.ndarray:
+        """Per bin, the mean range of the runs near the closest range of every bin they cover.
+
+        Near: within ``surface_depth + surface_growth * r**2`` of it, ``r`` the
+        closest range. ``closest2``: the squared closest range per bin. Bins
+        that no run reaches keep the closest range.
+        """
+        n = self.n_bins
+        minima = _block_minima(closest2, levels, self.sees_360)  # a run's closest: the smaller of its two blocks'
+        with np.errstate(invalid="ignore"):  # empty blocks (inf, 0 * inf) get limit -1, which no squared range passes
+            depth = _F32(self.surface_depth) + _F32(self.surface_growth) * minima
+            limits = np.where(minima < np.inf, np.square(np.sqrt(minima) + depth), _F32(-1))
+        single, total, count = np.zeros((2, n)), np.zeros(2 * n + 1), np.zeros(2 * n + 1)
+        for run in runs:
+            if run.span is None:
+                near = np.flatnonzero(run.r2 <= limits[run.cell_a])
+                first, r = run.first[near], np.sqrt(run.r2[near], dtype=np.float64)
+                single += np.bincount(first, r, n), np.bincount(first, None, n)
+                continue
+            near = np.flatnonzero(run.r2 <= np.minimum(limits[run.cell_a], limits[run.cell_b]))
+            first, r = run.first[near], np.sqrt(run.r2[near], dtype=np.float64)
+            end = first + run.span[near]
+            # Difference arrays: +r at a run's first bin, -r after its last; runs may pass bin n-1 circularly.
+            total += np.bincount(first, r, 2 * n + 1) - np.bincount(end, r, 2 * n + 1)
+            count += np.bincount(first, None, 2 * n + 1) - np.bincount(end, None, 2 * n + 1)
+        total, count = np.cumsum(total[: 2 * n]), np.cumsum(count[: 2 * n])
+        total = total[:n] + total[n:] + single[0]
+        count = np.rint(count[:n] + count[n:]) + single[1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, total / count, np.sqrt(closest2, dtype=np.float64))
 
     def _kept_columns(self, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Body-frame x, y (contiguous float32) and squared range of the points kept.
@@ -169,7 +221,7 @@ class CloudProjection:
         """Angle (rad) -> position in bins from the low edge of bin 0."""
         return (angle + _F32(0.5 * self.fov)) * _F32(1.0 / self.angle_increment)
 
-    def _add_points(self, x: np.ndarray, y: np.ndarray, r2: np.ndarray, table: np.ndarray) -> None:
+    def _add_points(self, x: np.ndarray, y: np.ndarray, r2: np.ndarray, table: np.ndarray) -> list[_Runs]:
         where = self._bin_position(np.arctan2(y, x))
         n = self.n_bins
         if self.sees_360:
@@ -179,8 +231,9 @@ class CloudProjection:
             r2 = _hidden_unless((where >= 0) & (where < n), r2)
             index = np.clip(where, 0, n - 1).astype(np.int32)
         np.minimum.at(table, index, r2)
+        return [_Runs(index, index, index, None, r2)]
 
-    def _add_voxels(self, x: np.ndarray, y: np.ndarray, r2: np.ndarray, table: np.ndarray) -> None:
+    def _add_voxels(self, x: np.ndarray, y: np.ndarray, r2: np.ndarray, table: np.ndarray) -> list[_Runs]:
         low, high = _voxel_extent(x, y, 0.5 * self.leaf)
         low_bin, high_bin = self._bin_position(low), self._bin_position(high)
         first = np.floor(low_bin).astype(np.int32)
@@ -189,25 +242,36 @@ class CloudProjection:
         if self.sees_360:
             span = last - first + 1
             first %= n
-            _enter_runs(table, first, span, r2, n, circular=True)
-            return
-        self._enter_clipped(table, first, last, r2)
+            return [_enter_runs(table, first, span, r2, n, circular=True)]
+        runs = [self._enter_clipped(table, first, last, r2)]
         # A voxel behind the sensor may cross the angle pi and reach the low bins.
         behind = np.flatnonzero(high > _F32(math.pi))
         if behind.size:
             turn = _F32(2 * math.pi / self.angle_increment)
             first = np.floor(low_bin[behind] - turn).astype(np.int32)
             last = np.floor(high_bin[behind] - turn).astype(np.int32)
-            self._enter_clipped(table, first, last, r2[behind])
+            runs.append(self._enter_clipped(table, first, last, r2[behind]))
+        return runs
 
-    def _enter_clipped(self, table: np.ndarray, first: np.ndarray, last: np.ndarray, r2: np.ndarray) -> None:
+    def _enter_clipped(self, table: np.ndarray, first: np.ndarray, last: np.ndarray, r2: np.ndarray) -> _Runs:
         """Enter runs of bins from ``first`` to ``last``, cut to the field of view."""
         n = self.n_bins
         np.maximum(first, 0, out=first)
         np.minimum(last, n - 1, out=last)
         r2 = _hidden_unless(first <= last, r2)
         np.minimum(first, n - 1, out=first)  # runs wholly outside still need a valid cell
-        _enter_runs(table, first, last - first + 1, r2, n, circular=False)
+        return _enter_runs(table, first, last - first + 1, r2, n, circular=False)
+
+
+@dataclass(frozen=True)
+class _Runs:
+    """Runs of bins entered into the block table: its two cells, first bin, length (``None``: one bin) and squared range."""
+
+    cell_a: np.ndarray
+    cell_b: np.ndarray
+    first: np.ndarray
+    span: np.ndarray | None
+    r2: np.ndarray
 
 
 def _hidden_unless(seen: np.ndarray, r2: np.ndarray) -> np.ndarray:
@@ -258,18 +322,21 @@ def _extent_on_axes(x: np.ndarray, y: np.ndarray, h: np.float32) -> tuple[np.nda
 
 def _enter_runs(
     table: np.ndarray, first: np.ndarray, span: np.ndarray, r2: np.ndarray, n: int, *, circular: bool
-) -> None:
+) -> _Runs:
     """Enter each run of ``span`` bins from ``first`` as two overlapping blocks of 2**level bins.
 
     ``n`` bins per block row; spans below 1 count as 1 (their ranges are inf), above ``n`` as ``n``.
     """
     row, shift = _block_tables(n)
-    row_of = row.take(span, mode="clip")
-    tail = first + shift.take(span, mode="clip")
+    span = np.clip(span, 1, n)
+    row_of = row.take(span)
+    tail = first + shift.take(span)
     if circular:
         tail %= n
-    np.minimum.at(table, row_of + first, r2)
-    np.minimum.at(table, row_of + tail, r2)
+    cell_a, cell_b = row_of + first, row_of + tail
+    np.minimum.at(table, cell_a, r2)
+    np.minimum.at(table, cell_b, r2)
+    return _Runs(cell_a, cell_b, first, span, r2)
 
 
 @functools.lru_cache(maxsize=8)
@@ -299,6 +366,21 @@ def _spread_blocks(blocks: np.ndarray, circular: bool) -> np.ndarray:
         else:
             np.minimum(lower[half:], upper[: n - half], out=lower[half:])
     return blocks[0]
+
+
+def _block_minima(bins: np.ndarray, levels: int, circular: bool) -> np.ndarray:
+    """The block table of ``bins``: flat, entry ``level * n + i`` the minimum of bins i .. i + 2**level - 1."""
+    n = bins.shape[0]
+    out = np.empty((levels, n), dtype=bins.dtype)
+    out[0] = bins
+    for level in range(1, levels):
+        half, lower = 1 << (level - 1), out[level - 1]
+        if circular:
+            np.minimum(lower, np.roll(lower, -half), out=out[level])
+        else:  # blocks reaching past the last bin never serve a run
+            out[level] = lower
+            np.minimum(lower[: n - half], lower[half:], out=out[level, : n - half])
+    return out.reshape(-1)
 
 
 def _checked_points(points: Any) -> np.ndarray:
@@ -397,4 +479,4 @@ def _xyz_dtype(point_fields: Any, point_step: int, big_endian: bool) -> np.dtype
     )
 
 
-__all__ = ["CloudProjection", "points_from_pointcloud2"]
+__all__ = ["CloudProjection", "DEPTH_CAMERA_SURFACE", "points_from_pointcloud2"]

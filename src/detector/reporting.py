@@ -160,14 +160,16 @@ def report_rows(
     new_table: np.ndarray, old_table: np.ndarray, runs: np.ndarray, old_runs: np.ndarray,
     new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float,
-    speed_min: float, prefilter: float, centre: bool, radius_max: float, step: float,
+    speed_min: float, move_beams: float, prefilter: float, centre: bool, radius_max: float, step: float,
     shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float, static_fraction: float,
     moved: np.ndarray, has_moved: bool, angle_min: float, increment: float,
 ) -> np.ndarray:
     """Rows (see the module's docstring) of the tracked objects that move.
 
     ``runs`` / ``old_runs`` index the newest / oldest segmentation tables; the
-    poses are (F, 4) rows of x, y, cos, sin for the posed frames. Compiled, it
+    poses are (F, 4) rows of x, y, cos, sin for the posed frames. An object
+    moves when it went at least ``speed_min * dt`` and ``move_beams`` beam
+    gaps at its range. Compiled, it
     takes arrays; plain, it is faster on the same data as nested lists.
     """
     frames = len(new_poses)
@@ -179,7 +181,8 @@ def report_rows(
         mid, o_mid = int(new[MID]), int(old[MID])
         px, py = new[MEAN] * cos[mid], new[MEAN] * sin[mid]
         qx, qy = old[MEAN] * cos[o_mid], old[MEAN] * sin[o_mid]
-        if not moves(px, py, qx, qy, world, new_poses, old_poses, threshold * prefilter):
+        least = max(threshold, move_beams * new[MEAN] * step)
+        if not moves(px, py, qx, qy, world, new_poses, old_poses, least * prefilter):
             continue
         length, o_length = new[LENGTH], old[LENGTH]
         if centre:
@@ -190,7 +193,7 @@ def report_rows(
                             + circle_radius(ox, oy, o_length, step, radius_max))
             px, py = circle_centre(cx, cy, radius)
             qx, qy = circle_centre(ox, oy, radius)
-            if not moves(px, py, qx, qy, world, new_poses, old_poses, threshold):
+            if not moves(px, py, qx, qy, world, new_poses, old_poses, least):
                 continue
         begin, end = int(new[BEGIN]), int(new[END])
         width = seen_width(new[RANGE_BEGIN], new[RANGE_END], length, step)
