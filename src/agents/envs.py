@@ -7,11 +7,13 @@ from typing import Any, Literal, Mapping
 import gymnasium as gym
 
 from agents.catalogue import PERCEPTIONS
+from mof_env.observations import ObservationConfig
 from mof_env.validation import check_choice, merged
 
 Perception = Literal["detector", "oracle"]
 OBSERVATION_OF: dict[Perception, str] = {"detector": "detected", "oracle": "oracle"}
 """The observation type each perception gives a learned agent."""
+OBJECT_PARTS = tuple(OBSERVATION_OF.values())
 
 
 def qualified_id(env_id: str) -> str:
@@ -21,14 +23,33 @@ def qualified_id(env_id: str) -> str:
     return env_id if ":" in env_id or not env_id.startswith("mof_env/") else f"mof_env:{env_id}"
 
 
+def observation_through(perception: Perception, observation: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Observation settings whose objects are read through ``perception``: the type, or a Dict's object part.
+
+    A ``lidar`` observation reads no objects and is kept as it is.
+    """
+    check_choice("perception", perception, PERCEPTIONS)
+    settings = dict(observation or {})
+    own = OBSERVATION_OF[perception]
+    kind = settings.get("type", "detected")
+    if kind == "dict":
+        keys = settings.get("dict_keys", ObservationConfig.dict_keys)
+        settings["dict_keys"] = [own if k in OBJECT_PARTS else k for k in keys]
+    elif kind != "lidar":
+        settings["type"] = own
+    return settings
+
+
 def env_kwargs(perception: Perception, env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """``gym.make`` keywords for ``perception`` on top of ``env_config``.
 
-    The oracle reads true obstacle states, so its environments skip the
-    detector (the lidar keeps running for lidar-reading policies).
+    The objects of the observation are read through ``perception``
+    (:func:`observation_through`). The oracle reads true obstacle states, so
+    its environments skip the detector (the lidar keeps running for
+    lidar-reading policies).
     """
     check_choice("perception", perception, PERCEPTIONS)
-    own: dict[str, Any] = {"observation": {"type": OBSERVATION_OF[perception]}}
+    own: dict[str, Any] = {"observation": observation_through(perception, (env_config or {}).get("observation"))}
     if perception == "oracle":
         own["detector"] = {"enabled": False}
     return merged(dict(env_config or {}), own)
@@ -39,4 +60,5 @@ def make_env(env_id: str, perception: Perception, env_config: Mapping[str, Any] 
     return gym.make(qualified_id(env_id), **env_kwargs(perception, env_config))
 
 
-__all__ = ["OBSERVATION_OF", "PERCEPTIONS", "Perception", "env_kwargs", "make_env", "qualified_id"]
+__all__ = ["OBJECT_PARTS", "OBSERVATION_OF", "PERCEPTIONS", "Perception", "env_kwargs", "make_env",
+           "observation_through", "qualified_id"]

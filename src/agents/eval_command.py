@@ -37,11 +37,12 @@ def run(args: argparse.Namespace) -> int:
     from agents.envs import make_env
     from agents.episodes import run_episode
     from agents.navigation_report import cell_rows, markdown_table
-    from agents.policies import make_policy
+    from agents.policies import make_policy, policy_env_config
     from agents.seeds import test_seeds
 
     policy = make_policy(args.policy, args.perception, args.scenario, args.model)
-    env = make_env(SCENARIO_IDS[args.scenario], args.perception)
+    env = make_env(SCENARIO_IDS[args.scenario], args.perception,
+                   policy_env_config(args.policy, args.scenario, args.model))
     keys = {"scenario": args.scenario, "policy": args.policy, "perception": args.perception}
     records = []
     try:

@@ -28,13 +28,21 @@ def shipped_model(scenario: str) -> Path:
     return SHIPPED_MODELS[scenario]
 
 
-def model_algo(path: Path) -> str:
-    """The algorithm of a saved model, from the ``config.json`` (or ``NAME.json``) written beside it by training."""
+def trained_config(path: Path) -> dict[str, Any]:
+    """The training config of a saved model, from the ``config.json`` (or ``NAME.json``) written beside it."""
     path = Path(path)
     for candidate in (path.with_suffix(".json"), path.parent / "config.json"):
         if candidate.is_file():
-            return str(json.loads(candidate.read_text())["train_config"]["algo"])
-    raise ValueError(f"cannot tell the algorithm of {path}: pass algo='ppo' or 'sac' (no training config beside it)")
+            return dict(json.loads(candidate.read_text())["train_config"])
+    raise ValueError(f"no training config beside {path} (NAME.json or config.json, as `mof train` writes)")
+
+
+def model_algo(path: Path) -> str:
+    """The algorithm of a saved model, from its training config."""
+    try:
+        return str(trained_config(path)["algo"])
+    except ValueError:
+        raise ValueError(f"cannot tell the algorithm of {path}: pass algo='ppo' or 'sac' (no training config beside it)") from None
 
 
 class StableBaselinesPolicy(Policy):
@@ -59,4 +67,4 @@ class StableBaselinesPolicy(Policy):
         return np.asarray(action, dtype=np.float32)
 
 
-__all__ = ["MODELS_DIR", "SHIPPED_MODELS", "StableBaselinesPolicy", "model_algo", "shipped_model"]
+__all__ = ["MODELS_DIR", "SHIPPED_MODELS", "StableBaselinesPolicy", "model_algo", "shipped_model", "trained_config"]

@@ -8,7 +8,7 @@ from typing import Any
 from agents.catalogue import SCENARIO_IDS
 from agents.envs import Perception, make_env
 from agents.episodes import run_episode
-from agents.policies import make_policy
+from agents.policies import make_policy, policy_env_config
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,8 @@ class Task:
 def run_task(task: Task) -> list[dict[str, Any]]:
     """The episode records (with the cell's keys) of ``task``; module level so worker processes can run it."""
     cell = task.cell
-    env = make_env(SCENARIO_IDS[cell.scenario], cell.perception)
+    env = make_env(SCENARIO_IDS[cell.scenario], cell.perception,
+                   policy_env_config(cell.policy, cell.scenario, cell.model_path))
     try:
         policy = make_policy(cell.policy, cell.perception, cell.scenario, cell.model_path)
         records = [run_episode(env, policy, seed).to_dict() for seed in task.seeds]

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from agents.catalogue import POLICY_NAMES
 from agents.baseline_policies import Orca, PotentialField, StraightToGoal
 from agents.envs import PERCEPTIONS, Perception
 from agents.flowfield_policy import FlowFieldPolicy
-from agents.learned_policy import StableBaselinesPolicy, shipped_model
+from agents.learned_policy import StableBaselinesPolicy, shipped_model, trained_config
 from agents.policy import Policy
+from agents.residual import ResidualPolicy
 from flowfield import FlowFieldConfig
 from mof_env.validation import check_choice
 
@@ -30,13 +31,25 @@ def make_policy(name: str, perception: Perception = "detector", scenario: str = 
 
     Learned agents observe what the environment gives them (``detected`` or
     ``oracle`` observations); ``ppo`` loads ``model_path``, else the model
-    shipped for ``scenario``.
+    shipped for ``scenario``; a model trained as a residual agent corrects
+    the flow field reading objects through ``perception``.
     """
     check_choice("policy", name, POLICY_NAMES)
     check_choice("perception", perception, PERCEPTIONS)
     if name == "ppo":
-        return StableBaselinesPolicy(model_path or shipped_model(scenario), name="ppo")
+        path = Path(model_path or shipped_model(scenario))
+        agent = StableBaselinesPolicy(path, name="ppo")
+        scale = float(trained_config(path).get("residual", 0.0))
+        return ResidualPolicy(agent, perception, scale, name="ppo") if scale else agent
     return _BUILDERS[name](perception)
 
 
-__all__ = ["POLICY_NAMES", "make_policy"]
+def policy_env_config(name: str, scenario: str = "crossing", model_path: str | Path | None = None) -> dict[str, Any]:
+    """``gym.make`` keywords the policy needs: a learned agent's training observation; none for planners."""
+    if name != "ppo":
+        return {}
+    observation = trained_config(Path(model_path or shipped_model(scenario))).get("env_config", {}).get("observation")
+    return {"observation": observation} if observation else {}
+
+
+__all__ = ["POLICY_NAMES", "make_policy", "policy_env_config"]

@@ -46,6 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-progress", dest="progress_bar", action="store_const", const=False)
     parser.add_argument("--hyperparams", type=_json_mapping, help='algorithm keywords as JSON, e.g. \'{"n_steps": 512}\'')
     parser.add_argument("--env-config", type=_json_mapping, help="gym.make keywords as JSON")
+    parser.add_argument("--residual", type=float, metavar="SCALE",
+                        help="train a residual agent correcting the flow-field action by up to SCALE (0-2] of its range")
     parser.set_defaults(handler=run)
 
 
@@ -55,7 +57,7 @@ def _config_values(args: argparse.Namespace) -> dict[str, Any]:
         data = json.loads(args.config.read_text())
         values = dict(data.get("train_config", data))
     keys = ("algo", "env_id", "perception", "total_timesteps", "n_envs", "seed", "eval_freq", "eval_episodes",
-            "checkpoint_freq", "tensorboard", "progress_bar", "hyperparams", "env_config")
+            "checkpoint_freq", "tensorboard", "progress_bar", "hyperparams", "env_config", "residual")
     values.update({k: getattr(args, k) for k in keys if getattr(args, k) is not None})
     return values
 

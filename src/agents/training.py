@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 import gymnasium as gym
 
 from agents.envs import PERCEPTIONS, Perception, make_env
+from agents.residual import ResidualFlowField, check_scale
 from agents.seeds import TRAIN_START, validation_seeds
 from mof_env.validation import check_bool, check_choice, check_int, from_mapping
 
@@ -55,6 +56,9 @@ class TrainConfig:
     progress_bar: bool = True
     hyperparams: Mapping[str, Any] = field(default_factory=dict)
     torch_threads: int = 1
+    residual: float = 0.0
+    """Above 0, a residual agent: it corrects the flow-field action by up to this share of the action range
+    (:mod:`agents.residual`); 0 trains an agent that acts alone."""
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ALGORITHMS)
@@ -73,6 +77,8 @@ class TrainConfig:
         check_bool("tensorboard", self.tensorboard)
         check_bool("progress_bar", self.progress_bar)
         check_int("torch_threads", self.torch_threads, 1, 256)
+        if self.residual != 0:
+            check_scale(self.residual)
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> TrainConfig:
@@ -116,7 +122,8 @@ class FixedSeeds(gym.Wrapper):
 
 def _train_env(config: TrainConfig) -> gym.Env:
     """One training environment (module level so spawned workers can build it)."""
-    return make_env(config.env_id, config.perception, config.env_config)
+    env = make_env(config.env_id, config.perception, config.env_config)
+    return ResidualFlowField(env, config.perception, config.residual) if config.residual else env
 
 
 def _eval_env(config: TrainConfig) -> gym.Env:
