@@ -177,7 +177,8 @@ class CloudProjection:
             if run.span is None:
                 near = np.flatnonzero(run.r2 <= limits[run.cell_a])
                 first, r = run.first[near], np.sqrt(run.r2[near], dtype=np.float64)
-                single += np.bincount(first, r, n), np.bincount(first, None, n)
+                single[0] += np.bincount(first, r, n)
+                single[1] += np.bincount(first, None, n)
                 continue
             near = np.flatnonzero(run.r2 <= np.minimum(limits[run.cell_a], limits[run.cell_b]))
             first, r = run.first[near], np.sqrt(run.r2[near], dtype=np.float64)
