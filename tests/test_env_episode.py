@@ -253,3 +253,21 @@ def test_episodes_are_identical_across_interpreters():
     local = {}
     exec(compile(_DIGEST.replace("print(digest.hexdigest())", "result = digest.hexdigest()"), "digest", "exec"), local)
     assert runs[0].stdout.strip() == runs[1].stdout.strip() == local["result"]
+
+
+def test_layout_gives_the_episodes_map_start_and_goal():
+    env = gym.make("mof_env/Navigation-v0", scenario_params=EMPTY_ROOM).unwrapped
+    with pytest.raises(ResetNeeded):
+        env.layout
+    _, info = env.reset(seed=4)
+    layout = env.layout
+    assert layout.robot_pose == info["robot_pose"] and layout.robot_pose[:2] == EMPTY_ROOM["start"]
+    assert tuple(layout.goal) == EMPTY_ROOM["goal"] == tuple(info["goal"])
+    # The room's walls bound the start and the goal.
+    corners = layout.static_map.walls.reshape(-1, 2)
+    (x0, y0), (x1, y1) = corners.min(axis=0), corners.max(axis=0)
+    assert x0 < 0.0 < 2.0 < x1 and y0 < 0.0 < 1.0 < y1
+    with pytest.raises(AttributeError):
+        env.layout = layout
+    env.step(np.array([1.0, 0.0], dtype=np.float32))
+    assert env.layout is layout  # the layout stays that of the episode while it runs

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from mof_env.behaviours import Arc, RandomWaypoints, Script, Straight, Timeline
+from mof_env.behaviours import Arc, Conveyor, RandomWaypoints, Script, Straight, Timeline, line_state_loop
 from mof_env.camera import (
     CameraConfig,
     DepthCamera,
@@ -18,9 +18,13 @@ from mof_env.camera import (
     visible_pixels_arrays,
     visible_pixels_loop,
 )
+from mof_env.geometry import Segments, nearest_gaps_arrays, nearest_gaps_loop
+from mof_env.lidar import finish_ranges_arrays, finish_ranges_loop
 from mof_env.maps import StaticMap
+from mof_env.observations import object_rows_arrays, object_rows_loop
 from mof_env.obstacles import DynamicShapes
 from mof_env.raycasting import RayCaster, cast_arrays, cast_loop
+from mof_env.world import step_motion_arrays, step_motion_loop
 
 ROOM = StaticMap.rectangle(-5.0, -4.0, 6.0, 4.0)
 
@@ -143,10 +147,136 @@ def test_timeline_state_is_the_same_for_any_order_of_queries():
             np.testing.assert_array_equal(a, b)
 
 
+def test_line_state_loop_equals_the_array_version_in_any_query_order():
+    rng = np.random.default_rng(9)
+    behaviours = [
+        Straight((0.0, 0.0), (1.0, 0.5), start_time=1.0, stop_time=4.0),
+        Script((2.0, 0.0), 0.0, ((0.7, 1.0, 0.0), (0.4, 0.0, 0.0), (1.1, 0.8, math.pi))),
+        Conveyor((-3.0, 1.0), (3.0, 1.0), 1.5, phase=0.4),
+        RandomWaypoints((-4.0, -3.0, 5.0, 3.0)),
+    ]
+    legs = [b.legs(rng, 20.0, ROOM, 0.35) for b in behaviours]
+    reference, walking = Timeline.from_legs(legs), Timeline.from_legs(legs)
+    assert not walking.has_arc
+    times = np.cumsum(rng.uniform(0.0, 0.3, 150))
+    times[::5] -= 0.7  # queries back in time, across leg changes
+    for t in times:
+        expected = reference.state_arrays(float(t))
+        for kernel in (line_state_loop, _plain(line_state_loop)):
+            _assert_same(expected, kernel(walking.params, walking.starts, walking.cursor, float(t)))
+    # By hand: the Straight obstacle waits until t = 1 s, then moves at (1, 0.5) m/s.
+    positions, velocities, _ = line_state_loop(walking.params, walking.starts, walking.cursor, 3.0)
+    np.testing.assert_allclose(positions[0], [2.0, 1.0])
+    np.testing.assert_array_equal(velocities[0], [1.0, 0.5])
+
+
+def test_nearest_gaps_loop_equals_the_array_version():
+    room = StaticMap.rectangle(-2.0, -1.0, 3.0, 1.0).segments
+    # By hand: 1 m from the wall y = 1; the circle's centre 2.5 m away, radius 0.5.
+    centres, radii = np.array([[2.5, 0.0]]), np.array([0.5])
+    for kernel in (nearest_gaps_arrays, nearest_gaps_loop, _plain(nearest_gaps_loop)):
+        wall, circle = kernel(0.0, 0.0, room.ax, room.ay, room.dx, room.dy, room.length2, centres, radii)
+        assert wall == pytest.approx(1.0) and circle == pytest.approx(2.0)
+        no_circles = kernel(0.0, 0.0, room.ax, room.ay, room.dx, room.dy, room.length2, np.zeros((0, 2)), np.zeros(0))
+        assert no_circles == (wall, math.inf)
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        segments = Segments.from_endpoints(rng.uniform(-5.0, 5.0, (int(rng.integers(1, 9)), 2, 2)))
+        n = int(rng.integers(0, 6))
+        args = (
+            float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)), segments.ax, segments.ay, segments.dx, segments.dy,
+            segments.length2, rng.uniform(-5.0, 5.0, (n, 2)), rng.uniform(0.1, 1.0, n),
+        )
+        expected = nearest_gaps_arrays(*args)
+        assert nearest_gaps_loop(*args) == expected == _plain(nearest_gaps_loop)(*args)
+
+
+def _rows(kernel, args, k):
+    out = np.zeros((k, 6), dtype=np.float32)
+    low = np.tile(np.array([-5.0, -5.0, -2.0, -2.0, 0.0, 0.0], dtype=np.float32), (k, 1))
+    kernel(*args, low, -low + np.array([0, 0, 0, 0, 1, 1], dtype=np.float32), out)
+    return out
+
+
+def test_object_rows_loop_equals_the_array_version():
+    # By hand: a robot at (1, 1) facing +y sees an object at (1, 3) 2 m ahead (x) and one at (0, 1) 1 m left (y).
+    positions = np.array([[1.0, 3.0], [0.0, 1.0]])
+    args = (positions, np.zeros((2, 2)), np.array([0.4, 0.9]), 1.0, 1.0, 0.0, 1.0, 0.5, 0.0)
+    for kernel in (object_rows_arrays, object_rows_loop, _plain(object_rows_loop)):
+        rows = _rows(kernel, args, 3)
+        np.testing.assert_allclose(rows[0], [0.0, 1.0, 0.0, 0.5, 0.9, 1.0], atol=1e-7)  # nearest first
+        np.testing.assert_allclose(rows[1], [2.0, 0.0, 0.0, 0.5, 0.4, 1.0], atol=1e-7)
+        assert not rows[2].any()
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        n = int(rng.integers(1, 12))
+        positions = rng.uniform(-8.0, 8.0, (n, 2))
+        positions[n // 2] = positions[0]  # equal distances: the stable order decides
+        c = rng.uniform(-1, 1)
+        args = (
+            positions, rng.uniform(-3, 3, (n, 2)), rng.uniform(0, 1, n), float(rng.uniform(-2, 2)),
+            float(rng.uniform(-2, 2)), c, math.sqrt(1 - c * c), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)),
+        )
+        k = int(rng.integers(1, 8))
+        expected = _rows(object_rows_arrays, args, k)
+        np.testing.assert_array_equal(expected, _rows(object_rows_loop, args, k))
+        np.testing.assert_array_equal(expected, _rows(_plain(object_rows_loop), args, k))
+
+
+def test_step_motion_loop_equals_the_array_version():
+    rng = np.random.default_rng(8)
+    for _ in range(100):
+        n = int(rng.integers(0, 10))
+        positions, headings = rng.uniform(-5, 5, (n, 2)), rng.uniform(-math.pi, math.pi, n)
+        velocities = rng.uniform(-1, 1, (n, 2)) * (rng.random((n, 1)) < 0.6)
+        turns = rng.uniform(-3, 3, n) * (rng.random(n) < 0.3)
+        end_positions, end_headings = positions + 0.05 * velocities, headings + 0.05 * turns
+        motion = np.column_stack((velocities, turns)) + rng.normal(0, 1e-7, (n, 3)) * (rng.random((n, 1)) < 0.5)
+        results = []
+        for kernel in (step_motion_arrays, step_motion_loop, _plain(step_motion_loop)):
+            written = motion.copy()
+            results.append((kernel(positions, headings, end_positions, end_headings, 0.05, written), written))
+        for changed, written in results[1:]:
+            np.testing.assert_array_equal(changed, results[0][0])
+            np.testing.assert_array_equal(written, results[0][1])
+    # By hand: a body moving 0.1 m in x over 0.05 s needs 2 m/s; a turn across -pi needs the short way round.
+    motion = np.zeros((1, 3))
+    start, end = (np.zeros((1, 2)), np.array([3.1])), (np.array([[0.1, 0.0]]), np.array([-3.1]))
+    changed = step_motion_loop(*start, *end, 0.05, motion)
+    np.testing.assert_array_equal(changed, [0])
+    np.testing.assert_allclose(motion[0], [2.0, 0.0, (2 * math.pi - 6.2) / 0.05])
+
+
+def test_finish_ranges_loop_equals_the_array_version():
+    # By hand: the nearer surface, then noise of std 0.1, a dropout, and the limits [0.2, 5] m.
+    for kernel in (finish_ranges_arrays, finish_ranges_loop, _plain(finish_ranges_loop)):
+        ranges = kernel(
+            np.array([1.0, 4.0, 2.0, 6.0, np.inf]), np.array([2.0, 3.0, np.inf, np.inf, 0.1]),
+            np.array([1.0, -1.0, 0.0, 0.0, 0.0]), 0.1, np.array([False, False, True, False, False]), 0.2, 5.0,
+        )
+        np.testing.assert_allclose(ranges, [1.1, 2.9, np.inf, np.inf, np.inf])
+    rng = np.random.default_rng(12)
+    for _ in range(100):
+        n = int(rng.integers(3, 50))
+        static = np.where(rng.random(n) < 0.2, np.inf, rng.uniform(0.0, 9.0, n))
+        dynamic = np.where(rng.random(n) < 0.5, np.inf, rng.uniform(0.0, 9.0, n))
+        static[rng.random(n) < 0.05] = np.nan
+        noise = rng.standard_normal(n) if rng.random() < 0.7 else np.zeros(0)
+        dropped = rng.random(n) < 0.1 if rng.random() < 0.5 else np.zeros(0, dtype=bool)
+        results = [
+            kernel(static.copy(), dynamic, noise, 0.05, dropped, 0.15, 8.0)
+            for kernel in (finish_ranges_arrays, finish_ranges_loop, _plain(finish_ranges_loop))
+        ]
+        _assert_same(results[:1], results[1:2])
+        _assert_same(results[:1], results[2:])
+
+
 _SENSOR_TRACE = """
 import hashlib, json, numpy as np, gymnasium as gym, mof_env
 from detector.compile import COMPILED
-env = gym.make("mof_env/Crossing-v0", camera={"enabled": True}, terminate_on_collision=False).unwrapped
+env = gym.make(
+    "mof_env/Crossing-v0", camera={"enabled": True}, terminate_on_collision=False, observation={"type": "oracle"},
+).unwrapped
 digest = hashlib.sha256()
 
 def recorded(sensor_method, field):
@@ -163,14 +293,15 @@ for seed in (0, 1):
     ep.camera.capture = recorded(ep.camera.capture, "points")
     rng = np.random.default_rng(seed)
     for _ in range(40):
-        env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        observation, reward, *_ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        digest.update(observation.tobytes() + np.float64(reward).tobytes())
     digest.update(np.asarray(ep.world.pose).tobytes())
 print(json.dumps({"compiled": COMPILED, "digest": digest.hexdigest()}))
 """
 
 
 def test_scans_and_clouds_are_the_same_with_and_without_numba():
-    """One episode's sensor data in two interpreters, the second with MOF_NO_NUMBA=1, bit for bit."""
+    """One episode's sensor data, observations and rewards in two interpreters, the second with MOF_NO_NUMBA=1."""
     results = []
     for disable in (False, True):
         env = {k: v for k, v in os.environ.items() if k != "MOF_NO_NUMBA"}

@@ -17,6 +17,7 @@ from typing import Literal, Protocol, Sequence
 
 import numpy as np
 
+from detector.compile import COMPILED, njit
 from mof_env.maps import StaticMap
 from mof_env.validation import check_choice, check_number, check_point
 
@@ -318,6 +319,7 @@ class Timeline:
         # Current leg per obstacle: queries move forward in time, so the cursor moves a step at most.
         self.cursor = np.zeros(params.shape[0], dtype=np.intp)
         self._use_legs(self.cursor)
+        self._loop_cursor = np.zeros(params.shape[0], dtype=np.intp)  # the compiled path's own, apart from the caches
 
     @classmethod
     def from_legs(cls, legs: Sequence[Sequence[Leg]]) -> Timeline:
@@ -373,6 +375,13 @@ class Timeline:
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (N, 2), velocities (N, 2) and headings (N,) at time ``t`` (s)."""
+        if COMPILED and not self.has_arc:
+            # Arcs stay with numpy: numba's cos and sin need not round as numpy's do.
+            return line_state_loop(self.params, self.starts, self._loop_cursor, float(t))
+        return self.state_arrays(t)
+
+    def state_arrays(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`state` with whole-array operations (any legs)."""
         self._leg_index(t)
         dt = t - self._t0
         if not self.has_arc:
@@ -388,6 +397,32 @@ class Timeline:
         return positions, velocities, yaw
 
 
+@njit
+def line_state_loop(
+    params: np.ndarray, starts: np.ndarray, cursor: np.ndarray, t: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`Timeline.state_arrays` for straight legs only, one loop over the obstacles (what numba compiles).
+
+    ``cursor`` (N,) holds each obstacle's current leg and is moved to the
+    last leg starting at or before ``t``.
+    """
+    n = params.shape[0]
+    positions, velocities, headings = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    for i in range(n):
+        j = cursor[i]
+        while starts[i, j + 1] <= t:  # the last column starts at +inf
+            j += 1
+        while j > 0 and starts[i, j] > t:
+            j -= 1
+        cursor[i] = j
+        dt = t - params[i, j, 0]
+        u, v = params[i, j, 3], params[i, j, 4]
+        positions[i, 0], positions[i, 1] = params[i, j, 1] + u * dt, params[i, j, 2] + v * dt
+        velocities[i, 0], velocities[i, 1] = u, v
+        headings[i] = params[i, j, 6]
+    return positions, velocities, headings
+
+
 __all__ = [
     "Arc",
     "Behaviour",
@@ -401,5 +436,6 @@ __all__ = [
     "Waypoints",
     "free_points",
     "line",
+    "line_state_loop",
     "path_legs",
 ]

@@ -14,7 +14,7 @@ from mof_env.actions import ActionMapper
 from mof_env.camera import DepthCamera
 from mof_env.config import EnvConfig
 from mof_env.crowdnav import CircleCrossing
-from mof_env.geometry import compose, point_segment_distances
+from mof_env.geometry import compose, nearest_gaps
 from mof_env.lidar import Lidar, Scan
 from mof_env.observations import ObservationBuilder
 from mof_env.obstacles import Obstacles
@@ -97,6 +97,17 @@ class MovingObstaclesEnv(gym.Env):
         self.observation_space = self.observer.space
         self._episode: _Episode | None = None
         self._renderer: Any = None
+
+    @property
+    def layout(self) -> Layout:
+        """The current episode's layout (read-only): ``static_map``, ``robot_pose`` (start), ``goal``, obstacles.
+
+        A frozen :class:`mof_env.scenarios.Layout` in the ``map`` frame, drawn
+        at :meth:`reset`; raises ``ResetNeeded`` before the first reset.
+        """
+        if self._episode is None:
+            raise ResetNeeded("call reset() before reading the episode's layout")
+        return self._episode.layout
 
     # ------------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
@@ -247,13 +258,9 @@ class MovingObstaclesEnv(gym.Env):
         """Edge-to-edge gap (m) from the robot to the nearest obstacle (bounding circle) or wall."""
         ep = self._episode
         assert ep is not None
-        p = np.array(ep.world.pose[:2])
         r = self.config.robot.radius
-        walls = float(point_segment_distances(p[None, :], ep.layout.static_map.segments).min()) - r
-        if len(truth) == 0:
-            return walls
-        gaps = np.hypot(*(truth.positions - p).T) - truth.radii - r
-        return min(walls, float(gaps.min()))
+        wall, obstacle = nearest_gaps(ep.world.pose, ep.layout.static_map.segments, truth.positions, truth.radii)
+        return min(wall - r, obstacle - r)
 
     def _info(
         self, detections: Detections, truth: GroundTruth, rewards: dict[str, float], reached: bool,

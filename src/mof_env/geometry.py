@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from detector.compile import COMPILED, njit
+
 Pose = tuple[float, float, float]
 """(x, y, yaw) of a frame in its parent frame (m, m, rad)."""
 
@@ -99,6 +101,56 @@ def point_segment_distances(points: np.ndarray, segments: Segments) -> np.ndarra
     return np.hypot(wx - t * dx, wy - t * dy)
 
 
+def nearest_gaps(
+    point: tuple[float, float], segments: Segments, centres: np.ndarray, radii: np.ndarray
+) -> tuple[float, float]:
+    """Distance (m) from ``point`` to the nearest segment, and the least centre distance minus radius of circles.
+
+    +inf for the circles when there are none. Compiled as one loop when numba
+    is there (:func:`nearest_gaps_loop`), else whole-array numpy; both give the same bits.
+    """
+    gaps = nearest_gaps_loop if COMPILED else nearest_gaps_arrays
+    return gaps(
+        float(point[0]), float(point[1]), segments.ax, segments.ay, segments.dx, segments.dy, segments.length2,
+        centres, radii,
+    )
+
+
+def nearest_gaps_arrays(
+    px: float, py: float, ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, length2: np.ndarray,
+    centres: np.ndarray, radii: np.ndarray,
+) -> tuple[float, float]:
+    """:func:`nearest_gaps` with whole-array operations, as :func:`point_segment_distances` computes them."""
+    wx, wy = px - ax, py - ay
+    t = np.clip((wx * dx + wy * dy) / length2, 0.0, 1.0)
+    wall = float(np.hypot(wx - t * dx, wy - t * dy).min())
+    if radii.shape[0] == 0:
+        return wall, math.inf
+    return wall, float((np.hypot(centres[:, 0] - px, centres[:, 1] - py) - radii).min())
+
+
+@njit
+def nearest_gaps_loop(
+    px: float, py: float, ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray, length2: np.ndarray,
+    centres: np.ndarray, radii: np.ndarray,
+) -> tuple[float, float]:
+    """:func:`nearest_gaps_arrays` as one loop over segments and circles (what numba compiles)."""
+    wall = np.inf
+    for k in range(ax.shape[0]):
+        wx, wy = px - ax[k], py - ay[k]
+        t = (wx * dx[k] + wy * dy[k]) / length2[k]
+        t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+        d = np.hypot(wx - t * dx[k], wy - t * dy[k])  # libm's hypot, as numpy's (math.hypot need not round alike)
+        if d < wall:
+            wall = d
+    circle = np.inf
+    for k in range(radii.shape[0]):
+        g = np.hypot(centres[k, 0] - px, centres[k, 1] - py) - radii[k]
+        if g < circle:
+            circle = g
+    return wall, circle
+
+
 def box_visible_edges(
     origin: np.ndarray, centres: np.ndarray, headings: np.ndarray, half_sizes: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -165,6 +217,9 @@ __all__ = [
     "box_faces_toward",
     "box_visible_edges",
     "compose",
+    "nearest_gaps",
+    "nearest_gaps_arrays",
+    "nearest_gaps_loop",
     "point_segment_distances",
     "ray_circle_ranges",
     "ray_segment_ranges",

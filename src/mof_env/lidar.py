@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose
 from mof_env.maps import StaticMap
 from mof_env.obstacles import DynamicShapes
@@ -81,18 +82,54 @@ class Lidar:
     def __init__(self, config: LidarConfig, static_map: StaticMap) -> None:
         self.config = config
         self.caster = RayCaster(static_map, config.angles, config.range_max)
+        self._angle_increment = config.angle_increment
+        self._no_noise, self._no_dropouts = np.zeros(0), np.zeros(0, dtype=bool)
 
     def scan(self, stamp: float, pose: Pose, shapes: DynamicShapes, rng: np.random.Generator) -> Scan:
         """A scan taken at ``stamp`` from the sensor pose ``pose`` (map frame)."""
         c = self.config
         static, dynamic, _ = self.caster.cast(pose, shapes)
-        ranges = np.minimum(static, dynamic, out=static)
-        if c.noise_std > 0:
-            ranges += c.noise_std * rng.standard_normal(c.n_beams)  # the draws of rng.normal(0, noise_std)
-        if c.dropout > 0:
-            ranges[rng.random(c.n_beams) < c.dropout] = np.inf
-        ranges[(ranges < c.range_min) | (ranges > c.range_max)] = np.inf
-        return Scan(stamp, ranges, c.angle_min, c.angle_increment, c.range_min, c.range_max, pose)
+        # The draws of rng.normal(0, noise_std, n), then of the dropouts, in this order.
+        noise = rng.standard_normal(c.n_beams) if c.noise_std > 0 else self._no_noise
+        dropped = rng.random(c.n_beams) < c.dropout if c.dropout > 0 else self._no_dropouts
+        finish = finish_ranges_loop if COMPILED else finish_ranges_arrays
+        ranges = finish(static, dynamic, noise, c.noise_std, dropped, c.range_min, c.range_max)
+        return Scan(stamp, ranges, c.angle_min, self._angle_increment, c.range_min, c.range_max, pose)
 
 
-__all__ = ["Lidar", "LidarConfig", "Scan"]
+def finish_ranges_arrays(
+    static: np.ndarray, dynamic: np.ndarray, noise: np.ndarray, noise_std: float, dropped: np.ndarray,
+    range_min: float, range_max: float,
+) -> np.ndarray:
+    """The nearer of the ``static`` and ``dynamic`` ranges (overwriting ``static``), noisy, dropped, limited.
+
+    ``noise``: standard normal draws (empty: none), scaled by ``noise_std``;
+    ``dropped``: booleans, beams returning nothing (empty: none); ranges outside
+    [``range_min``, ``range_max``] become +inf.
+    """
+    ranges = np.minimum(static, dynamic, out=static)
+    if noise.shape[0]:
+        ranges += noise_std * noise
+    if dropped.shape[0]:
+        ranges[dropped] = np.inf
+    ranges[(ranges < range_min) | (ranges > range_max)] = np.inf
+    return ranges
+
+
+@njit
+def finish_ranges_loop(
+    static: np.ndarray, dynamic: np.ndarray, noise: np.ndarray, noise_std: float, dropped: np.ndarray,
+    range_min: float, range_max: float,
+) -> np.ndarray:
+    """:func:`finish_ranges_arrays` as one loop over the beams (what numba compiles)."""
+    for i in range(static.shape[0]):
+        r = static[i] if static[i] <= dynamic[i] or np.isnan(static[i]) else dynamic[i]  # np.minimum's choice
+        if noise.shape[0] > 0:
+            r = r + noise_std * noise[i]
+        if (dropped.shape[0] > 0 and dropped[i]) or r < range_min or r > range_max:
+            r = np.inf
+        static[i] = r
+    return static
+
+
+__all__ = ["Lidar", "LidarConfig", "Scan", "finish_ranges_arrays", "finish_ranges_loop"]

@@ -27,6 +27,7 @@ from typing import Any, Literal
 import numpy as np
 from gymnasium import spaces
 
+from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose
 from mof_env.validation import check_choice, check_int, check_number
 
@@ -104,26 +105,16 @@ class ObservationBuilder:
         robot_pose: Pose, robot_velocity_map: np.ndarray,
     ) -> np.ndarray:
         """(max_objects, 6) rows for the nearest objects given in ``map``."""
-        k = self.config.max_objects
-        out = np.zeros((k, 6), dtype=np.float32)
+        out = np.zeros((self.config.max_objects, 6), dtype=np.float32)
         if len(positions) == 0:
             return out
-        c, s = math.cos(robot_pose[2]), math.sin(robot_pose[2])
-        dx, dy = positions[:, 0] - robot_pose[0], positions[:, 1] - robot_pose[1]
-        x, y = c * dx + s * dy, -s * dx + c * dy
-        order = np.argsort(np.hypot(x, y), kind="stable")[:k]
-        n = len(order)
-        nearest = velocities[order]
-        dvx, dvy = nearest[:, 0] - robot_velocity_map[0], nearest[:, 1] - robot_velocity_map[1]
-        rows = out[:n]
-        rows[:, 0] = x[order]
-        rows[:, 1] = y[order]
-        rows[:, 2] = c * dvx + s * dvy
-        rows[:, 3] = -s * dvx + c * dvy
-        rows[:, 4] = confidence[order]
-        rows[:, 5] = 1.0
-        # np.clip's own checks cost more than the clipping of a few rows: the same bounds, applied directly.
-        return np.minimum(np.maximum(out, self.objects_low, out=out), self.objects_high, out=out)
+        rows = object_rows_loop if COMPILED else object_rows_arrays
+        rows(
+            positions, velocities, confidence, float(robot_pose[0]), float(robot_pose[1]), math.cos(robot_pose[2]),
+            math.sin(robot_pose[2]), float(robot_velocity_map[0]), float(robot_velocity_map[1]),
+            self.objects_low, self.objects_high, out,
+        )
+        return out
 
     def ranges(self, scan_ranges: np.ndarray) -> np.ndarray:
         """Downsampled ranges, no return as ``range_max``."""
@@ -147,4 +138,63 @@ class ObservationBuilder:
         return flat
 
 
-__all__ = ["OBJECT_FEATURES", "ObservationBuilder", "ObservationConfig", "ObservationType"]
+def object_rows_arrays(
+    positions: np.ndarray, velocities: np.ndarray, confidence: np.ndarray, px: float, py: float, c: float, s: float,
+    vx: float, vy: float, low: np.ndarray, high: np.ndarray, out: np.ndarray,
+) -> None:
+    """Fill ``out`` (K, 6) with the rows of the K nearest of N >= 1 objects, clipped to [``low``, ``high``].
+
+    The robot is at (``px``, ``py``) with heading cosine ``c`` and sine ``s``
+    and map velocity (``vx``, ``vy``).
+    """
+    dx, dy = positions[:, 0] - px, positions[:, 1] - py
+    x, y = c * dx + s * dy, -s * dx + c * dy
+    order = np.argsort(np.hypot(x, y), kind="stable")[: out.shape[0]]
+    n = len(order)
+    nearest = velocities[order]
+    dvx, dvy = nearest[:, 0] - vx, nearest[:, 1] - vy
+    rows = out[:n]
+    rows[:, 0] = x[order]
+    rows[:, 1] = y[order]
+    rows[:, 2] = c * dvx + s * dvy
+    rows[:, 3] = -s * dvx + c * dvy
+    rows[:, 4] = confidence[order]
+    rows[:, 5] = 1.0
+    # np.clip's own checks cost more than the clipping of a few rows: the same bounds, applied directly.
+    np.minimum(np.maximum(out, low, out=out), high, out=out)
+
+
+@njit
+def object_rows_loop(
+    positions: np.ndarray, velocities: np.ndarray, confidence: np.ndarray, px: float, py: float, c: float, s: float,
+    vx: float, vy: float, low: np.ndarray, high: np.ndarray, out: np.ndarray,
+) -> None:
+    """:func:`object_rows_arrays` as loops over the objects (what numba compiles); ``out`` starts all zero."""
+    n = positions.shape[0]
+    x, y, distance = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        dx, dy = positions[i, 0] - px, positions[i, 1] - py
+        x[i], y[i] = c * dx + s * dy, -s * dx + c * dy
+        distance[i] = np.hypot(x[i], y[i])  # libm's hypot, as numpy's (math.hypot need not round alike)
+    order = np.argsort(distance, kind="mergesort")  # stable, as the array version's sort
+    for j in range(min(n, out.shape[0])):
+        i = order[j]
+        dvx, dvy = velocities[i, 0] - vx, velocities[i, 1] - vy
+        out[j, 0], out[j, 1] = x[i], y[i]
+        out[j, 2], out[j, 3] = c * dvx + s * dvy, -s * dvx + c * dvy
+        out[j, 4], out[j, 5] = confidence[i], 1.0
+    for j in range(out.shape[0]):
+        for f in range(6):
+            v = out[j, f]
+            v = v if v >= low[j, f] else low[j, f]
+            out[j, f] = v if v <= high[j, f] else high[j, f]
+
+
+__all__ = [
+    "OBJECT_FEATURES",
+    "ObservationBuilder",
+    "ObservationConfig",
+    "ObservationType",
+    "object_rows_arrays",
+    "object_rows_loop",
+]

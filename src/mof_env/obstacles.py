@@ -88,6 +88,9 @@ class Obstacles:
         self.box_ids = np.flatnonzero(self.is_box)
         self.circle_radii = self.radii[self.circle_ids]
         self.box_half_sizes = self.half_sizes[self.box_ids]
+        # Scenes of circles only skip the box selections.
+        self._only_circles = not self.is_box.any()
+        self._no_box_centres, self._no_box_headings = np.zeros((0, 2)), np.zeros(0)
         self._crowd_time = 0.0
 
     def step_crowd(self, t_end: float, robot_position: tuple[float, float], robot_velocity: tuple[float, float]) -> None:
@@ -114,6 +117,11 @@ class Obstacles:
     def shapes(self, positions: np.ndarray, headings: np.ndarray) -> DynamicShapes:
         """The sensor-visible shapes of obstacles at the given state."""
         boxes = self.box_ids
+        if self._only_circles:
+            return DynamicShapes(
+                positions, self.circle_radii, self.circle_ids,
+                self._no_box_centres, self._no_box_headings, self.box_half_sizes, boxes,
+            )
         return DynamicShapes(
             positions[self.circle_ids], self.circle_radii, self.circle_ids,
             positions[boxes], headings[boxes], self.box_half_sizes, boxes,

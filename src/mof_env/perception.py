@@ -160,7 +160,7 @@ class Perception:
         velocities = np.concatenate([a.frame("map").velocities for _, a in arrays])
         confidence = np.concatenate([a.confidence for _, a in arrays])
         width = np.concatenate([a.seen_width for _, a in arrays])
-        stamps = np.concatenate([np.full(len(a), a.stamp) for _, a in arrays])
+        stamps = np.repeat(np.array([a.stamp for _, a in arrays], dtype=float), [len(a) for _, a in arrays])
         sources = tuple(name for name, a in arrays for _ in range(len(a)))
         if len(arrays) > 1:
             keep = _merge(positions, confidence, self.config.merge_distance)
@@ -183,9 +183,15 @@ def _extrapolated(name: str, array: MovingObjectArray, time: float) -> Detection
 def _merge(positions: np.ndarray, confidence: np.ndarray, distance: float) -> np.ndarray:
     """Indices to keep: most confident first, dropping any within ``distance`` of one kept."""
     order = np.argsort(-confidence, kind="stable")
+    delta = positions[:, None, :] - positions[None, :, :]
+    apart = (np.hypot(delta[..., 0], delta[..., 1]) > distance).tolist()  # all pairs at once, then a plain loop
     kept: list[int] = []
     for i in order.tolist():
-        if all(np.hypot(*(positions[i] - positions[k])) > distance for k in kept):
+        row = apart[i]
+        for k in kept:
+            if not row[k]:
+                break
+        else:
             kept.append(i)
     return np.array(kept, dtype=np.intp)
 

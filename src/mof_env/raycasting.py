@@ -52,9 +52,11 @@ class RayCaster:
         if len(seg) > self.CULL_ABOVE:
             near = seg.near(np.array(pose[:2]), self.reach)
             walls = tuple(column[near] for column in walls)
+        headings = shapes.box_headings
+        box_cos, box_sin = (np.cos(headings), np.sin(headings)) if headings.shape[0] else (headings, headings)
         args = (
             float(pose[0]), float(pose[1]), math.cos(pose[2]), math.sin(pose[2]), self.unit, *walls,
-            shapes.box_centres, np.cos(shapes.box_headings), np.sin(shapes.box_headings), shapes.box_half_sizes,
+            shapes.box_centres, box_cos, box_sin, shapes.box_half_sizes,
             np.asarray(shapes.box_ids, dtype=np.intp), shapes.circle_centres, shapes.circle_radii,
             np.asarray(shapes.circle_ids, dtype=np.intp),
         )

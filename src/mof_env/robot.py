@@ -43,9 +43,10 @@ class RobotConfig:
 def limit_command(config: RobotConfig, command: np.ndarray) -> np.ndarray:
     """The command clipped to the robot's speed limits: (v, w) or (vx, vy)."""
     if config.kinematics == "unicycle":
+        v, w = command.tolist()
         return np.array([
-            min(max(command[0], -config.max_reverse_speed), config.max_speed),
-            min(max(command[1], -config.max_angular_speed), config.max_angular_speed),
+            min(max(v, -config.max_reverse_speed), config.max_speed),
+            min(max(w, -config.max_angular_speed), config.max_angular_speed),
         ])
     speed = math.hypot(command[0], command[1])
     return command * (config.max_speed / speed) if speed > config.max_speed else command.astype(float)
@@ -56,10 +57,8 @@ def accelerate(config: RobotConfig, current: np.ndarray, target: np.ndarray, dt:
     if config.kinematics == "unicycle":
         dv = config.max_acceleration * dt
         dw = config.max_angular_acceleration * dt
-        return np.array([
-            current[0] + min(max(target[0] - current[0], -dv), dv),
-            current[1] + min(max(target[1] - current[1], -dw), dw),
-        ])
+        (v, w), (tv, tw) = current.tolist(), target.tolist()  # Python floats: the same arithmetic, faster
+        return np.array([v + min(max(tv - v, -dv), dv), w + min(max(tw - w, -dw), dw)])
     delta = target - current
     norm = math.hypot(delta[0], delta[1])
     limit = config.max_acceleration * dt
@@ -69,9 +68,10 @@ def accelerate(config: RobotConfig, current: np.ndarray, target: np.ndarray, dt:
 def world_velocity(config: RobotConfig, velocity: np.ndarray, yaw: float) -> tuple[float, float, float]:
     """(vx, vy, w) in the map frame of a robot at ``yaw`` moving with its own-frame ``velocity``."""
     c, s = math.cos(yaw), math.sin(yaw)
+    a, b = velocity.tolist()
     if config.kinematics == "unicycle":
-        return (velocity[0] * c, velocity[0] * s, float(velocity[1]))
-    return (c * velocity[0] - s * velocity[1], s * velocity[0] + c * velocity[1], 0.0)
+        return (a * c, a * s, b)
+    return (c * a - s * b, s * a + c * b, 0.0)
 
 
 __all__ = ["Kinematics", "RobotConfig", "accelerate", "limit_command", "world_velocity"]

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 import pymunk
 
+from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose, wrap_angle
 from mof_env.maps import StaticMap
 from mof_env.obstacles import Obstacles
@@ -78,8 +79,8 @@ class World:
         for body, p, yaw in zip(self._obstacle_bodies, self._state[0].tolist(), self._state[2].tolist()):
             body.position = p
             body.angle = yaw
-        self._set_velocities = np.zeros_like(self._state[0])
-        self._set_angular = np.zeros(obstacles.count)
+        # Per obstacle body: the (vx, vy, w) last written to it.
+        self._set_motion = np.zeros((obstacles.count, 3))
         self.space.on_collision(ROBOT, None, begin=self._on_contact)
         self._new_collisions: list[Collision] = []
 
@@ -116,25 +117,19 @@ class World:
         kind, index = self._labels[other]
         self._new_collisions.append(Collision(self.time + self.dt, kind, index))
 
-    def _place_obstacles(
-        self, positions: np.ndarray, headings: np.ndarray, step_velocities: np.ndarray, angular: np.ndarray
-    ) -> None:
-        """Give kinematic bodies the velocities that carry them to the behaviours' next positions."""
+    def _place_obstacles(self, positions: np.ndarray, headings: np.ndarray, end: tuple[np.ndarray, ...]) -> None:
+        """Give kinematic bodies the velocities that carry them from (``positions``, ``headings``) to ``end``."""
         # pymunk property writes cost ~1 us each, so only rows whose step velocity changed (a new leg,
         # an arc, a crowd member) are written, and re-anchored at their exact position.
-        linear_change = np.abs(step_velocities - self._set_velocities)
-        angular_change = np.abs(angular - self._set_angular)
-        if linear_change.max(initial=0.0) <= 1e-9 and angular_change.max(initial=0.0) <= 1e-9:
-            return  # the common case: every obstacle keeps its leg
-        changed = np.flatnonzero((linear_change > 1e-9).any(axis=1) | (angular_change > 1e-9))
+        changes = step_motion_loop if COMPILED else step_motion_arrays
+        changed = changes(positions, headings, end[0], end[2], self.dt, self._set_motion)
         for i in changed.tolist():
             body = self._obstacle_bodies[i]
+            vx, vy, w = self._set_motion[i].tolist()
             body.position = (float(positions[i, 0]), float(positions[i, 1]))
             body.angle = float(headings[i])
-            body.velocity = (float(step_velocities[i, 0]), float(step_velocities[i, 1]))
-            body.angular_velocity = float(angular[i])
-            self._set_velocities[i] = step_velocities[i]
-            self._set_angular[i] = angular[i]
+            body.velocity = (vx, vy)
+            body.angular_velocity = w
 
     # ------------------------------------------------------------------ step
     def step(self, command: np.ndarray) -> list[Collision]:
@@ -148,10 +143,7 @@ class World:
         self.obstacles.step_crowd(t_end, (self.pose[0], self.pose[1]), (vx, vy))
         positions, _, headings = self._state
         end = self.obstacles.state(t_end)
-        # Kinematic bodies move by velocity * dt, landing exactly where the behaviour puts them at t_end.
-        step_velocities = (end[0] - positions) / dt
-        angular = wrap_angle(end[2] - headings) / dt
-        self._place_obstacles(positions, headings, step_velocities, angular)
+        self._place_obstacles(positions, headings, end)
         self._new_collisions = []
         self.space.step(dt)
         self.time = t_end
@@ -185,4 +177,46 @@ class World:
         return world_velocity(self.robot, self.robot_velocity, self.pose[2])
 
 
-__all__ = ["Collision", "GroundTruth", "World"]
+def step_motion_arrays(
+    positions: np.ndarray, headings: np.ndarray, end_positions: np.ndarray, end_headings: np.ndarray, dt: float,
+    motion: np.ndarray,
+) -> np.ndarray:
+    """Indices of the bodies whose step motion changed by more than 1e-9 from ``motion``; their rows updated.
+
+    A kinematic body moving by (vx, vy, w) * ``dt`` lands exactly where its
+    behaviour puts it at the step's end; ``motion`` (N, 3) holds the
+    (vx, vy, w) last written to each body.
+    """
+    step_velocities = (end_positions - positions) / dt
+    angular = wrap_angle(end_headings - headings) / dt
+    linear_change = np.abs(step_velocities - motion[:, :2])
+    angular_change = np.abs(angular - motion[:, 2])
+    if linear_change.max(initial=0.0) <= 1e-9 and angular_change.max(initial=0.0) <= 1e-9:
+        return np.zeros(0, dtype=np.intp)  # the common case: every obstacle keeps its leg
+    changed = np.flatnonzero((linear_change > 1e-9).any(axis=1) | (angular_change > 1e-9))
+    motion[changed, :2] = step_velocities[changed]
+    motion[changed, 2] = angular[changed]
+    return changed
+
+
+@njit
+def step_motion_loop(
+    positions: np.ndarray, headings: np.ndarray, end_positions: np.ndarray, end_headings: np.ndarray, dt: float,
+    motion: np.ndarray,
+) -> np.ndarray:
+    """:func:`step_motion_arrays` as one loop over the bodies (what numba compiles)."""
+    changed = np.empty(positions.shape[0], dtype=np.intp)
+    count = 0
+    for i in range(positions.shape[0]):
+        vx = (end_positions[i, 0] - positions[i, 0]) / dt
+        vy = (end_positions[i, 1] - positions[i, 1]) / dt
+        # wrap_angle's expression; numba's float % is Python's, as numpy's remainder.
+        w = ((end_headings[i] - headings[i] + np.pi) % (2.0 * np.pi) - np.pi) / dt
+        if abs(vx - motion[i, 0]) > 1e-9 or abs(vy - motion[i, 1]) > 1e-9 or abs(w - motion[i, 2]) > 1e-9:
+            motion[i, 0], motion[i, 1], motion[i, 2] = vx, vy, w
+            changed[count] = i
+            count += 1
+    return changed[:count]
+
+
+__all__ = ["Collision", "GroundTruth", "World", "step_motion_arrays", "step_motion_loop"]
