@@ -43,3 +43,18 @@ def test_a_learned_agent_brings_the_observation_it_was_trained_on(tmp_path):
         assert policy_env_config("ppo", scenario) == (
             {"observation": trained["env_config"]["observation"]} if "observation" in trained["env_config"] else {}
         )
+
+
+def test_the_scene_is_the_episodes_layout():
+    from gymnasium.error import ResetNeeded
+
+    from agents.scene import scene_of
+
+    env = make_env("mof_env/Office-v0", "oracle")
+    with pytest.raises(ResetNeeded):
+        scene_of(env)
+    env.reset(seed=2)
+    scene, layout = scene_of(env), env.unwrapped.layout
+    assert scene.start_pose == tuple(float(v) for v in layout.robot_pose)
+    assert scene.goal == (float(layout.goal[0]), float(layout.goal[1]))
+    assert scene.static_map is layout.static_map and scene.robot == env.unwrapped.config.robot

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.error import ResetNeeded
 
 import flowfield
 from mof_env import RobotConfig, StaticMap
@@ -39,12 +38,8 @@ class Scene:
 def scene_of(env: gym.Env) -> Scene:
     """The scene of the episode ``env`` is in (call after ``reset``)."""
     base = env.unwrapped
-    # The environment hands its episode's map only to its renderer; planners need the same view.
-    episode = getattr(base, "_episode", None)
-    if episode is None:
-        raise ResetNeeded("call env.reset() before reading the episode's scene")
+    layout = base.layout  # raises ResetNeeded before the first reset
     config = base.config
-    layout = episode.layout
     start = tuple(float(v) for v in layout.robot_pose)
     goal = (float(layout.goal[0]), float(layout.goal[1]))
     return Scene(layout.static_map, start, goal, config.robot, config.control_dt)  # type: ignore[arg-type]
