@@ -43,11 +43,25 @@ def test_scenario_defaults_apply_under_user_overrides():
         ({"detector": {"lidar_bank": {"th_edge": 0.1}}}, "unknown BankConfig field"),
         ({"reward": {"proximity": -1.0}}, "reward.proximity"),
         ({"lidar": {"rate": 0.0}}, "lidar.rate"),
+        ({"detector": {"cloud_surface_depth": -0.1}}, "detector.cloud_surface_depth"),
+        ({"detector": {"cloud_surface_depth": 0.0}}, "cloud_surface_growth needs a positive cloud_surface_depth"),
     ],
 )
 def test_bad_configs_raise_naming_the_field(config, message):
     with pytest.raises((ValueError, TypeError), match=message):
         gym.make("mof_env/Navigation-v0", **config)
+
+
+def test_the_camera_bank_reads_surface_means_unless_told_otherwise():
+    from detector.pointcloud import DEPTH_CAMERA_SURFACE
+    from mof_env.camera import CameraConfig
+    from mof_env.perception import DetectorConfig, Perception
+
+    camera = CameraConfig(enabled=True)
+    projection = Perception(DetectorConfig(), None, camera).banks["camera"].projection
+    assert {k: getattr(projection, k) for k in DEPTH_CAMERA_SURFACE} == DEPTH_CAMERA_SURFACE
+    paper = DetectorConfig(camera_bank="paper_pointcloud", cloud_surface_depth=0.0, cloud_surface_growth=0.0)
+    assert Perception(paper, None, camera).banks["camera"].projection.surface_depth == 0.0
 
 
 def test_goal_inside_a_wall_and_too_many_obstacles_raise_on_reset():

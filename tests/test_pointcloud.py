@@ -469,3 +469,17 @@ def test_pointcloud2_from_rosbags_message_class() -> None:
     )
     decoded = store.deserialize_cdr(store.serialize_cdr(msg, msg.__msgtype__), msg.__msgtype__)
     np.testing.assert_array_equal(points_from_pointcloud2(decoded), XYZ)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_loop_kernels_give_the_bits_of_the_array_path(dtype) -> None:
+    """Points without voxels go through detector.cloud_kernels (compiled when numba is installed)."""
+    rng = np.random.default_rng(13)
+    for size in (0, 1, 50, 5_000, 70_000):  # the last spans several of the array path's chunks
+        points = rng.uniform([-7, -7, -1], [7, 7, 2], (size, 3)).astype(dtype)
+        points[rng.random(size) < 0.05, int(rng.integers(0, 3))] = np.nan
+        points[rng.random(size) < 0.01, 0] = np.inf
+        for fov, optical, depth in ((math.pi, False, 0.0), (2 * math.pi, True, 0.2), (math.radians(87), False, 0.15)):
+            p = CloudProjection(z_min=-0.5, z_max=1.5, fov=fov, n_bins=360, optical=optical, range_min=0.2,
+                                range_max=6.0, surface_depth=depth, surface_growth=0.012 if depth else 0.0)
+            np.testing.assert_array_equal(p._project_points_compiled(points), p._project_arrays(points))

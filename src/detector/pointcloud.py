@@ -29,6 +29,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from detector import cloud_kernels
+from detector.compile import COMPILED
+
 _CHUNK = 1 << 15
 """Points per pass: small enough that every temporary stays in cache."""
 
@@ -142,6 +145,12 @@ class CloudProjection:
         NaN or infinite coordinate are skipped.
         """
         xyz = _checked_points(points)
+        if COMPILED and self.leaf == 0:
+            return self._project_points_compiled(xyz)
+        return self._project_arrays(xyz)
+
+    def _project_arrays(self, xyz: np.ndarray) -> np.ndarray:
+        """:meth:`project` on whole arrays, chunk by chunk."""
         levels = _levels(self.n_bins) if self.leaf > 0 else 1
         # Smallest squared range per (level, first bin) of a block of 2**level bins.
         table = np.full(levels * self.n_bins, np.inf, dtype=_F32)
@@ -153,6 +162,20 @@ class CloudProjection:
         if self.surface_depth == 0:
             return np.sqrt(closest2, dtype=np.float64)
         return self._surface_means(closest2, levels, runs)
+
+    def _project_points_compiled(self, xyz: np.ndarray) -> np.ndarray:
+        """:meth:`project` of points without voxels through the loop kernels: the same bits."""
+        columns, low, high = self._height_band()
+        r2_max = _F32_MAX if self.range_max is None else _F32(self.range_max) ** 2
+        kind = xyz.dtype.type
+        with np.errstate(invalid="ignore", over="ignore"):
+            x, y, r2 = cloud_kernels.kept_points(
+                xyz, *columns, self.optical, kind(low), kind(high), _F32(self.range_min) ** 2, r2_max,
+            )
+        where = self._bin_position(np.arctan2(y, x))
+        return cloud_kernels.binned_ranges(
+            where, r2, self.n_bins, self.sees_360, self.surface_depth, self.surface_growth,
+        )
 
     def _add_chunk(self, xyz: np.ndarray, table: np.ndarray) -> list[_Runs]:
         """Enter a chunk of points; the runs of bins entered, kept only when surface means need them."""
@@ -173,12 +196,14 @@ class CloudProjection:
             depth = _F32(self.surface_depth) + _F32(self.surface_growth) * minima
             limits = np.where(minima < np.inf, np.square(np.sqrt(minima) + depth), _F32(-1))
         single, total, count = np.zeros((2, n)), np.zeros(2 * n + 1), np.zeros(2 * n + 1)
+        points = [run for run in runs if run.span is None]
+        if points:  # one pass in point order, as the loop kernel sums
+            first, r2 = np.concatenate([run.first for run in points]), np.concatenate([run.r2 for run in points])
+            near = np.flatnonzero(r2 <= limits[first])
+            first, r = first[near], np.sqrt(r2[near], dtype=np.float64)
+            single[0], single[1] = np.bincount(first, r, n), np.bincount(first, None, n)
         for run in runs:
             if run.span is None:
-                near = np.flatnonzero(run.r2 <= limits[run.cell_a])
-                first, r = run.first[near], np.sqrt(run.r2[near], dtype=np.float64)
-                single[0] += np.bincount(first, r, n)
-                single[1] += np.bincount(first, None, n)
                 continue
             near = np.flatnonzero(run.r2 <= np.minimum(limits[run.cell_a], limits[run.cell_b]))
             first, r = run.first[near], np.sqrt(run.r2[near], dtype=np.float64)
@@ -198,10 +223,7 @@ class CloudProjection:
         Points are kept by height first, on one contiguous column, so that only
         those are converted; comparisons on strided columns cost three times more.
         """
-        if self.optical:  # z forward, x right, y down: body x = z, y = -x, z = -y
-            columns, low, high = (2, 0, 1), -self.z_max, -self.z_min
-        else:
-            columns, low, high = (0, 1, 2), self.z_min, self.z_max
+        columns, low, high = self._height_band()
         height = np.ascontiguousarray(xyz[:, columns[2]])
         rows = xyz.take(np.flatnonzero((height >= low) & (height <= high)), axis=0)
         x = rows[:, columns[0]].astype(_F32)
@@ -217,6 +239,12 @@ class CloudProjection:
             return x, y, r2
         index = np.flatnonzero(ok)
         return x.take(index), y.take(index), r2.take(index)
+
+    def _height_band(self) -> tuple[tuple[int, int, int], float, float]:
+        """The input columns of body x, y and height, and the band of kept heights in the input's own sign."""
+        if self.optical:  # z forward, x right, y down: body x = z, y = -x, z = -y
+            return (2, 0, 1), -self.z_max, -self.z_min
+        return (0, 1, 2), self.z_min, self.z_max
 
     def _bin_position(self, angle: np.ndarray) -> np.ndarray:
         """Angle (rad) -> position in bins from the low edge of bin 0."""

@@ -9,7 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from detector import Bank, BankConfig, ConfidenceEnhancer, MovingObjectArray, bank_size_for_rate
-from detector.pointcloud import CloudProjection
+from detector.pointcloud import DEPTH_CAMERA_SURFACE, CloudProjection
 from mof_env.camera import CameraConfig, Cloud
 from mof_env.geometry import Pose, compose
 from mof_env.lidar import LidarConfig, Scan
@@ -41,6 +41,10 @@ class DetectorConfig:
     cloud_leaf: float = 0.0
     cloud_bin: float = math.radians(0.5)
     """Angular bin of the projected camera scan (rad), as the paper's 360 bins over 180 deg."""
+    cloud_surface_depth: float = DEPTH_CAMERA_SURFACE["surface_depth"]
+    """A projected bin's range is the mean of its points within this depth (m) of its closest point, plus
+    ``cloud_surface_growth`` times the squared range; 0: the closest point (the paper's)."""
+    cloud_surface_growth: float = DEPTH_CAMERA_SURFACE["surface_growth"]
     merge_distance: float = 0.3
     """Objects of different sensors closer than this (m, in map) count once, the more confident one kept."""
 
@@ -55,6 +59,10 @@ class DetectorConfig:
             raise ValueError(f"detector.cloud_z_max ({self.cloud_z_max}) must exceed cloud_z_min ({self.cloud_z_min})")
         check_number("detector.cloud_leaf", self.cloud_leaf, 0.0, 1.0)
         check_number("detector.cloud_bin", self.cloud_bin, 0.0, 0.5, low_open=True)
+        check_number("detector.cloud_surface_depth", self.cloud_surface_depth, 0.0, 10.0)
+        check_number("detector.cloud_surface_growth", self.cloud_surface_growth, 0.0, 1.0)
+        if self.cloud_surface_growth > 0 and self.cloud_surface_depth == 0:
+            raise ValueError("detector.cloud_surface_growth needs a positive cloud_surface_depth")
         check_number("detector.merge_distance", self.merge_distance, 0.0, 10.0)
 
 
@@ -119,6 +127,7 @@ class Perception:
                 leaf=config.cloud_leaf, fov=camera.fov_horizontal,
                 n_bins=max(1, round(camera.fov_horizontal / config.cloud_bin)),
                 optical=camera.frame == "optical", range_min=camera.range_min, range_max=camera.range_max,
+                surface_depth=config.cloud_surface_depth, surface_growth=config.cloud_surface_growth,
             )
             self.banks["camera"] = Bank.for_cloud(
                 _sized(bank_config(config.camera_bank, "camera"), camera.rate), projection,
