@@ -271,3 +271,18 @@ def test_layout_gives_the_episodes_map_start_and_goal():
         env.layout = layout
     env.step(np.array([1.0, 0.0], dtype=np.float32))
     assert env.layout is layout  # the layout stays that of the episode while it runs
+
+
+def test_info_carries_the_latest_lidar_scan():
+    env = gym.make("mof_env/Navigation-v0")
+    _, info = env.reset(seed=1)
+    stamps = [info["scan"].stamp]
+    for _ in range(5):
+        _, _, _, _, info = env.step(np.array([0.5, 0.0], dtype=np.float32))
+        scan = info["scan"]
+        assert scan.ranges.shape == (env.unwrapped.config.lidar.n_beams,) and scan.stamp <= info["time"]
+        assert info["time"] - scan.stamp < 1.0 / env.unwrapped.config.lidar.rate + 1e-9
+        stamps.append(scan.stamp)
+    assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
+    camera_only = gym.make("mof_env/Navigation-v0", lidar={"enabled": False}, camera={"enabled": True})
+    assert camera_only.reset(seed=1)[1]["scan"] is None

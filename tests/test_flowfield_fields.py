@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from flowfield import FlowFieldConfig, FlowFieldPlanner, GlobalPath, StaticMap
 from flowfield.fields import (
@@ -253,3 +254,40 @@ def test_stopped_object_is_felt_only_with_the_core():
     assert np.allclose(plain.dipole + plain.core, 0.0)
     # gap = 1 - 0.3 - 0.25 = 0.45: 1.5 (1 - 0.45)^2 away from the object
     np.testing.assert_allclose(fixed.core[0], [-1.5 * 0.55**2, 0.0], atol=1e-12)
+
+
+def test_object_radii_set_the_core_and_the_clearance():
+    cfg = FlowFieldConfig(core_gain=1.5, core_influence=1.0, core_horizon=0.0)
+    robot, obj, still = np.array([[0.0, 0.0]]), np.array([[1.5, 0.0]]), np.zeros((1, 2))
+    # gap 1.5 - 0.25 - r: with r = 0.75 it is 0.5, half the influence: 1.5 * (1 - 0.5)^2 = 0.375
+    np.testing.assert_allclose(object_core(robot, obj, still, 0.25, cfg, radii=np.array([0.75])), [[-0.375, 0.0]])
+    np.testing.assert_allclose(object_core(robot, obj, still, 0.25, cfg.replace(object_radius=0.75)),
+                               [[-0.375, 0.0]])
+    pairs = PairGeometry.of(robot, np.array([[1.5, 0.0], [0.0, 2.0]]))
+    np.testing.assert_allclose(object_clearance(pairs, 0.25, cfg, np.array([0.2, 1.2])), [0.55])
+
+
+def test_lidar_returns_on_a_perceived_object_do_not_repel_twice():
+    angles = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+    ring = np.array([5.0, 2.0]) + 0.3 * np.column_stack([np.cos(angles), np.sin(angles)])
+    robot, still = np.array([[5.0, 1.2]]), (np.array([[5.0, 2.0]]), np.zeros((1, 2)))
+    fixed = _open_planner(FlowFieldConfig()).field_at(robot, np.zeros((1, 2)), *still, lidar_points=ring)
+    plain = _open_planner(FlowFieldConfig(lidar_object_tolerance=0.0)).field_at(
+        robot, np.zeros((1, 2)), *still, lidar_points=ring)
+    np.testing.assert_allclose(fixed.lidar_repulsion, 0.0)
+    assert plain.lidar_repulsion[0, 1] < -0.1                 # the same returns, not matched to the object
+    alone = _open_planner(FlowFieldConfig()).field_at(robot, np.zeros((1, 2)), lidar_points=ring)
+    assert alone.lidar_repulsion[0, 1] < -0.1                 # with no object to explain them they repel
+
+
+def test_object_repulsion_fades_out_at_the_goal():
+    cfg = FlowFieldConfig(goal_fade_distance=1.5)
+    standing = (np.array([[8.2, 3.0]]), np.zeros((1, 2)))     # 0.8 m before the goal at (9, 3)
+
+    def core_at(config: FlowFieldConfig, x: float) -> float:
+        return _open_planner(config).field_at(np.array([[x, 3.0]]), np.zeros((1, 2)), *standing).core[0, 0]
+
+    plain = cfg.replace(goal_fade_distance=0.0)
+    assert core_at(cfg, 9.0) == 0.0 < core_at(plain, 9.0)   # at the goal it no longer pushes back
+    assert core_at(cfg, 8.7) == pytest.approx(core_at(plain, 8.7) * (0.3 / 1.5) ** 2)
+    assert core_at(cfg, 7.4) == pytest.approx(core_at(plain, 7.4)) != 0.0   # 1.6 m out: untouched

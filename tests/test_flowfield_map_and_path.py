@@ -167,6 +167,10 @@ def test_planner_rejects_bad_inputs():
         planner.command((1.0, 1.0, 0.0), (0.0, 0.0), np.zeros((2, 2)), np.zeros((3, 2)))
     with pytest.raises(ValueError, match="lidar_points"):
         planner.command((1.0, 1.0, 0.0), (0.0, 0.0), lidar_points=np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="obj_radii must be 2 positive"):
+        planner.command((1.0, 1.0, 0.0), (0.0, 0.0), np.zeros((2, 2)), np.zeros((2, 2)), obj_radii=[0.3])
+    with pytest.raises(ValueError, match="obj_radii"):
+        planner.command((1.0, 1.0, 0.0), (0.0, 0.0), np.zeros((1, 2)), np.zeros((1, 2)), obj_radii=[-0.3])
     with pytest.raises(ValueError, match="robot_radius"):
         FlowFieldPlanner(planner.map, 0.0)
     with pytest.raises(TypeError, match="StaticMap"):
@@ -178,7 +182,8 @@ def test_config_presets_differ_only_in_the_fixes():
     default, published = FlowFieldConfig(), FlowFieldConfig.published()
     changed = {k for k, v in default.to_dict().items() if published.to_dict()[k] != v}
     assert changed == {"object_core", "pass_side", "smooth_dipole", "progress_preserving_repulsion",
-                       "robot_moment", "name"}
+                       "robot_moment", "governor_horizon", "memory_hold", "goal_fade_distance", "lidar_range",
+                       "lidar_object_tolerance", "name"}
     assert ControllerConfig.published().reverse_speed == 0.0 < ControllerConfig().reverse_speed
 
 
@@ -195,4 +200,22 @@ def test_config_validation_names_the_field_and_range():
         ControllerConfig().replace(vmax=1.0)
     with pytest.raises(ValueError, match="turn_in_place_angle"):
         ControllerConfig(turn_in_place_angle=4.0)
+    with pytest.raises(ValueError, match="governor_step"):
+        FlowFieldConfig(governor_step=0.0)
+    with pytest.raises(ValueError, match="governor_lidar_points must be an int"):
+        FlowFieldConfig(governor_lidar_points=2.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="memory_hold"):
+        FlowFieldConfig(memory_hold=-1.0)
+    with pytest.raises(ValueError, match="max_acceleration"):
+        ControllerConfig(max_acceleration=0.0)
     assert FlowFieldConfig().replace(core_gain=2.0).core_gain == 2.0
+
+
+def test_distance_at_agrees_with_the_nearest_obstacle_within_a_cell():
+    planner = _room_with_wall()
+    rng = np.random.default_rng(4)
+    points = rng.uniform([0.2, 0.2], [9.8, 5.8], size=(200, 2))
+    _, exact = planner.map.nearest_obstacle(points)
+    looked_up = planner.map.distance_at(points[:, 0].reshape(20, 10), points[:, 1].reshape(20, 10))
+    assert looked_up.shape == (20, 10)
+    np.testing.assert_allclose(looked_up.ravel(), exact, atol=0.75 * planner.map.resolution)

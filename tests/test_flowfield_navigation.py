@@ -157,9 +157,13 @@ def test_holonomic_robot_avoids_a_crossing_object():
 # -------------------------------------------------------- weakness: stopped
 def test_stopped_object_on_the_path_needs_the_core():
     still = [((6.0, 4.0), (0.0, 0.0))]
-    without = _simulate([FlowFieldPlanner(_room(), ROBOT_RADIUS, FlowFieldConfig(object_core=False))],
-                        [(1.0, 4.0)], [(11.0, 4.0)], still)
+    field_only = FlowFieldConfig(object_core=False, governor_horizon=0.0)
+    without = _simulate([FlowFieldPlanner(_room(), ROBOT_RADIUS, field_only)], [(1.0, 4.0)], [(11.0, 4.0)], still)
     assert without.mover_clearance < 0.0                  # the dipole of a still object is zero: drives into it
+    guarded = _simulate([FlowFieldPlanner(_room(), ROBOT_RADIUS, field_only.replace(governor_horizon=3.0))],
+                        [(1.0, 4.0)], [(11.0, 4.0)], still, duration=20.0)
+    assert guarded.mover_clearance > 0.0                  # the governor stops it short, but only the core goes round
+    assert guarded.reached == [False]
     fixed = _simulate([FlowFieldPlanner(_room(), ROBOT_RADIUS)], [(1.0, 4.0)], [(11.0, 4.0)], still)
     assert fixed.reached == [True]
     assert fixed.mover_clearance > 0.1
@@ -242,8 +246,9 @@ def test_smooth_dipole_and_intended_moment_stop_the_turn_rate_chattering(speed, 
                         [_crosser(1, speed, meet_time)])
         return float(np.abs(np.diff(run.turn_rates[0])).sum()), run
 
-    jerky, _ = turn_variation(FlowFieldConfig(smooth_dipole=False, robot_moment="velocity"))
-    smooth, run = turn_variation(FlowFieldConfig())
+    # the field alone: the governor, which replaces some commands, is measured in its own test
+    jerky, _ = turn_variation(FlowFieldConfig(smooth_dipole=False, robot_moment="velocity", governor_horizon=0.0))
+    smooth, run = turn_variation(FlowFieldConfig(governor_horizon=0.0))
     assert run.reached == [True]
     assert smooth * 2.5 < jerky
 
@@ -274,3 +279,30 @@ def test_crowd_of_bouncing_movers():
     assert fixed >= 15
     assert fixed >= plain + 6
 
+
+
+# ----------------------------------------------------- weakness: when to go
+def _traffic(seed: int) -> list[tuple]:
+    """Three lanes (y = 2.4, 4, 5.6) of movers 5 m apart, alternating directions, 1-1.5 m/s, seeded phases."""
+    rng = np.random.default_rng(seed)
+    movers = []
+    for lane, y in enumerate((2.4, 4.0, 5.6)):
+        direction = 1.0 if lane % 2 == 0 else -1.0
+        speed, phase = rng.uniform(1.0, 1.5), rng.uniform(0.0, 5.0)
+        movers += [((6.0 - direction * (phase + 5.0 * k), y), (direction * speed, 0.0)) for k in range(4)]
+    return movers
+
+
+def test_crossing_traffic_needs_the_governor():
+    """A unicycle crossing three lanes: the field says where to go, the governor when (wait, or keep going)."""
+    def crossings(config: FlowFieldConfig) -> int:
+        count = 0
+        for seed in range(8):
+            controller = UnicycleController(ControllerConfig(v_max=1.0, w_max=2.0, reverse_speed=0.0))
+            run = _simulate([FlowFieldPlanner(_room(), ROBOT_RADIUS, config, controller)], [(6.0, 0.6)],
+                            [(6.0, 7.0)], _traffic(seed), duration=30.0)
+            count += run.reached == [True] and run.mover_clearance >= 0.0
+        return count
+
+    assert crossings(FlowFieldConfig()) == 8
+    assert crossings(FlowFieldConfig(governor_horizon=0.0)) <= 5

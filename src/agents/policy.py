@@ -62,6 +62,24 @@ def objects_of(info: Mapping[str, Any], perception: Perception) -> Objects:
     return Objects(np.asarray(detections.positions, float), np.asarray(detections.velocities, float), radii)
 
 
+def lidar_points(info: Mapping[str, Any], max_range: float) -> np.ndarray:
+    """The latest scan's returns within ``max_range`` (m) of the sensor, as points ``(N, 2)`` in ``map``.
+
+    Reads ``info["scan"]`` (range_min/range_max, beam angles, the sensor's
+    pose in ``map``); an info without a scan gives no points.
+    """
+    scan = info.get("scan")
+    if scan is None:
+        return np.zeros((0, 2))
+    ranges = np.asarray(scan.ranges, float)
+    usable = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= min(scan.range_max, max_range))
+    beams = np.flatnonzero(usable)
+    x, y, yaw = scan.pose
+    angles = yaw + scan.angle_min + beams * scan.angle_increment
+    r = ranges[beams]
+    return np.column_stack([x + r * np.cos(angles), y + r * np.sin(angles)])
+
+
 def robot_state(info: Mapping[str, Any], robot: RobotConfig) -> tuple[tuple[float, float, float], np.ndarray]:
     """The robot's pose (x, y, yaw) in ``map`` and its velocity (vx, vy) in ``map``."""
     x, y, yaw = (float(v) for v in info["robot_pose"])
@@ -117,6 +135,7 @@ def check_continuous(action_space: Any) -> None:
 
 
 __all__ = [
-    "DEFAULT_OBJECT_RADIUS", "Objects", "Policy", "check_continuous", "holonomic_action", "objects_of", "robot_state",
+    "DEFAULT_OBJECT_RADIUS", "Objects", "Policy", "check_continuous", "holonomic_action", "lidar_points", "objects_of",
+    "robot_state",
     "unicycle_action", "velocity_action",
 ]

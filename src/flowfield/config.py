@@ -72,18 +72,47 @@ class FlowFieldConfig:
     """Progress-preserving repulsion: lidar returns this close to a mapped obstacle count as the map."""
     replan_distance: float = 1.0
     """Plan again from the robot's position when it is farther than this from the path."""
+    governor_horizon: float = 3.0
+    """Fix: time-to-collision governor (s; 0: off, published). The field's command is held this long against
+    objects moving at constant velocity; if it meets one, the nearest command that stays clear is used instead."""
+    governor_step: float = 0.1
+    """Governor: paths are checked at this time step (s)."""
+    governor_margin: float = 0.12
+    """Governor: gap (m) between the robot's edge and an object's edge that counts as meeting it."""
+    goal_fade_distance: float = 1.5
+    """Fix: within this distance of the goal (m; 0: off, published) the repulsion of objects and lidar returns
+    fades to zero with the squared distance, so a person standing near the goal does not hold the robot off it
+    (the governor still keeps the robot clear of them)."""
+    lidar_range: float = 3.0
+    """Fix: the caller passes the lidar returns within this distance (m; 0: none, published); they repel, and the
+    governor avoids the nearest of them: objects the detector does not report (standing, occluded, not yet
+    tracked). Read by :class:`agents.flowfield_policy.FlowFieldPolicy`, which has the scan."""
+    lidar_object_tolerance: float = 0.15
+    """Fix: lidar returns within this distance (m) of a perceived object's edge are that object and are not
+    avoided a second time as standing points (0: off, published)."""
+    governor_lidar_points: int = 16
+    """Governor: how many of the nearest lidar returns (not explained by the map) it checks paths against."""
+    memory_hold: float = 1.0
+    """Fix: an object that drops out of perception is kept this long (s; 0: off, published), predicted at
+    constant velocity (:class:`flowfield.object_memory.ObjectMemory`, run by the caller that knows the time)."""
+    memory_gate: float = 0.8
+    """Memory: a report within this distance (m) of a remembered object's prediction is that object."""
     name: str = "default"
 
     def __post_init__(self) -> None:
         for name in ("path_lookahead", "static_gain", "static_influence", "dipole_rho",
                      "dipole_gamma", "dipole_gain", "dipole_saturation", "object_radius",
                      "core_gain", "core_influence", "pass_behind_speed", "path_trust_distance",
-                     "replan_distance"):
+                     "replan_distance", "governor_step", "memory_gate"):
             _check_range(name, getattr(self, name), 0.0, math.inf, low_open=True)
         _check_range("static_rho_max", self.static_rho_max, 1.0, math.inf, low_open=True)
         for name in ("dipole_threshold", "dipole_softening", "core_horizon", "tangential_gain",
-                     "lidar_map_tolerance"):
+                     "lidar_map_tolerance", "governor_horizon", "governor_margin", "memory_hold",
+                     "goal_fade_distance", "lidar_range", "lidar_object_tolerance"):
             _check_range(name, getattr(self, name), 0.0, math.inf)
+        if isinstance(self.governor_lidar_points, bool) or not isinstance(self.governor_lidar_points, int) \
+                or not 0 <= self.governor_lidar_points <= 10_000:
+            raise ValueError(f"governor_lidar_points must be an int in [0, 10000], got {self.governor_lidar_points!r}")
         for name in ("object_core", "smooth_dipole", "progress_preserving_repulsion"):
             _check_bool(name, getattr(self, name))
         if self.robot_moment not in ("velocity", "intent"):
@@ -98,7 +127,8 @@ class FlowFieldConfig:
         """The dipole flow field as published: every fix of this project switched off."""
         return cls.from_dict(
             dict(object_core=False, pass_side="none", smooth_dipole=False, robot_moment="velocity",
-                 progress_preserving_repulsion=False, name="published")
+                 progress_preserving_repulsion=False, governor_horizon=0.0, memory_hold=0.0, goal_fade_distance=0.0,
+                 lidar_range=0.0, lidar_object_tolerance=0.0, name="published")
             | overrides
         )
 
@@ -139,11 +169,13 @@ class ControllerConfig:
     """The goal counts as reached within this distance; the command is then zero."""
     reverse_speed: float = 0.4
     """Unicycle: back away at up to this speed when the field points behind while the path is ahead (0: never)."""
+    max_acceleration: float = 2.0
+    """The robot's largest acceleration (m/s^2): the governor's paths reach a command's speed no faster."""
     name: str = "default"
 
     def __post_init__(self) -> None:
         for name in ("v_max", "w_max", "heading_gain", "slow_clearance", "slow_goal_distance",
-                     "field_speed_scale", "goal_tolerance"):
+                     "field_speed_scale", "goal_tolerance", "max_acceleration"):
             _check_range(name, getattr(self, name), 0.0, math.inf, low_open=True)
         _check_range("turn_in_place_angle", self.turn_in_place_angle, 0.0, math.pi, low_open=True)
         _check_range("min_speed_fraction", self.min_speed_fraction, 0.0, 1.0)

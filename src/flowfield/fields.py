@@ -175,12 +175,14 @@ def shape_dipole(raw: FloatArray, config: FlowFieldConfig) -> FloatArray:
 
 
 def object_core(points: FloatArray, positions: FloatArray, velocities: FloatArray, robot_radius: float,
-                config: FlowFieldConfig, pairs: PairGeometry | None = None) -> FloatArray:
+                config: FlowFieldConfig, pairs: PairGeometry | None = None,
+                radii: FloatArray | None = None) -> FloatArray:
     """Speed-independent push ``core_gain (1 - c/core_influence)^2`` away from each object, summed ``(N, 2)``.
 
     ``c`` is the gap between the robot's edge and the edge of the object swept
     along its path for ``core_horizon`` seconds, so a robot is pushed out of a
-    mover's way as well as away from a stopped object.
+    mover's way as well as away from a stopped object. ``radii`` ``(K,)``
+    default to ``config.object_radius``.
     """
     g = pairs or PairGeometry.of(points, positions)
     sx, sy = velocities[:, 0, None] * config.core_horizon, velocities[:, 1, None] * config.core_horizon
@@ -189,15 +191,23 @@ def object_core(points: FloatArray, positions: FloatArray, velocities: FloatArra
     t = np.minimum(np.maximum(-(g.rx * sx + g.ry * sy) * inv_sweep2, 0.0), 1.0)
     ax, ay = -g.rx - t * sx, -g.ry - t * sy
     dist = np.maximum(np.sqrt(ax * ax + ay * ay), 1e-9)
-    closeness = 1.0 - np.minimum(np.maximum((dist - config.object_radius - robot_radius)
-                                            / config.core_influence, 0.0), 1.0)
+    reach = object_radii(radii, config)[:, None] + robot_radius
+    closeness = 1.0 - np.minimum(np.maximum((dist - reach) / config.core_influence, 0.0), 1.0)
     scale = config.core_gain * closeness * closeness / dist
     return _rows((scale * ax).sum(axis=0), (scale * ay).sum(axis=0))
 
 
-def object_clearance(pairs: PairGeometry, robot_radius: float, config: FlowFieldConfig) -> FloatArray:
+def object_clearance(pairs: PairGeometry, robot_radius: float, config: FlowFieldConfig,
+                     radii: FloatArray | None = None) -> FloatArray:
     """Smallest gap between the robot's edge and an object's edge at its present position ``(N,)``."""
-    return np.sqrt(pairs.dist2.min(axis=0)) - config.object_radius - robot_radius
+    if radii is None:
+        return np.sqrt(pairs.dist2.min(axis=0)) - config.object_radius - robot_radius
+    return (np.sqrt(pairs.dist2) - radii[:, None]).min(axis=0) - robot_radius
+
+
+def object_radii(radii: FloatArray | None, config: FlowFieldConfig) -> FloatArray:
+    """Per-object radii ``(K,)``: as given, else ``config.object_radius`` for all (a 1-element array broadcasts)."""
+    return np.array([config.object_radius]) if radii is None else radii
 
 
 def tangential(points: FloatArray, att: FloatArray, dynamic: FloatArray, robot_velocities: FloatArray,

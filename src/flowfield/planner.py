@@ -11,9 +11,13 @@ from flowfield.config import FlowFieldConfig
 from flowfield.controllers import Controller, HolonomicCommand, UnicycleCommand, UnicycleController
 from flowfield.fields import (
     FieldTerms, PairGeometry, attraction, dipole_raw, keep_progress, nearest_points, object_clearance, object_core,
-    repulsion_from, shape_dipole, tangential,
+    object_radii, repulsion_from, shape_dipole, tangential,
 )
 from flowfield.global_path import GlobalPath, GridRouter, PathQuery
+from flowfield.governor import (
+    Obstacles, Paths, choose, first_contact, holonomic_candidates, holonomic_paths, sample_times, unicycle_candidates,
+    unicycle_paths,
+)
 from flowfield.static_map import FloatArray, StaticMap
 
 _GRID_BLOCK = 2048
@@ -45,6 +49,9 @@ class FlowFieldPlanner:
         self._path: GlobalPath | None = None
         self._goal: FloatArray | None = None
         self._last_position: FloatArray | None = None
+        self._governed: tuple[float, float] | None = None
+        """The governor's last replacement for the field's command (None: it kept the field's)."""
+        self._times = sample_times(self.config.governor_horizon, self.config.governor_step)
 
     # ------------------------------------------------------------------ plans
     @property
@@ -69,6 +76,7 @@ class FlowFieldPlanner:
         self._path = self._router.path_from(start, self.config.path_lookahead)
         self._goal = goal
         self._last_position = start
+        self._governed = None
         self.replans = 0
         return self._path
 
@@ -84,11 +92,13 @@ class FlowFieldPlanner:
     # ---------------------------------------------------------------- control
     def command(self, pose_xyyaw: Sequence[float], robot_velocity_xy: Sequence[float],
                 obj_positions: np.ndarray | None = None, obj_velocities: np.ndarray | None = None,
-                lidar_points: np.ndarray | None = None) -> UnicycleCommand | HolonomicCommand:
+                lidar_points: np.ndarray | None = None,
+                obj_radii: np.ndarray | None = None) -> UnicycleCommand | HolonomicCommand:
         """The command for one step: ``(v, w)`` for a unicycle, ``(vx, vy)`` in ``map`` for a holonomic robot.
 
         ``pose_xyyaw`` (m, m, rad) and ``robot_velocity_xy`` (m/s) are the robot's;
-        objects are ``(K, 2)`` positions and velocities, lidar returns ``(N, 2)`` points.
+        objects are ``(K, 2)`` positions and velocities and ``(K,)`` radii (default
+        ``config.object_radius``), lidar returns ``(N, 2)`` points.
         """
         x, y, yaw = _as_floats("pose_xyyaw", pose_xyyaw, 3)
         position = np.array([x, y])
@@ -99,12 +109,82 @@ class FlowFieldPlanner:
             query = self.path.query(position[None])
         self._last_position = position
         positions, velocities = _as_objects(obj_positions, obj_velocities)
+        radii = _as_radii(obj_radii, len(positions))
         lidar = self._usable_lidar(lidar_points)
-        terms = self._terms(position[None], velocity[None], positions, velocities, lidar, query)
+        owners = self._lidar_owners(lidar, positions, radii)
+        # returns on a perceived object are avoided through the object, with its motion
+        terms = self._terms(position[None], velocity[None], positions, velocities, lidar[owners < 0], query, radii)
         field = terms.total[0].tolist()
         gx, gy = self.path.goal.tolist()
-        return self.controller.command(field, terms.attraction[0].tolist(), yaw, float(terms.clearance[0]),
-                                       math.hypot(gx - x, gy - y))
+        command = self.controller.command(field, terms.attraction[0].tolist(), yaw, float(terms.clearance[0]),
+                                          math.hypot(gx - x, gy - y))
+        if self.config.governor_horizon > 0.0 and (len(positions) or len(lidar)):
+            obstacles = self._obstacles(position, positions, velocities, radii, lidar, owners)
+            if len(obstacles.positions):
+                command = self._govern(command, (x, y, yaw), velocity, obstacles)
+        return command
+
+    def _obstacles(self, position: FloatArray, positions: FloatArray, velocities: FloatArray,
+                   radii: FloatArray | None, lidar: FloatArray, owners: np.ndarray) -> Obstacles:
+        """What the governor avoids: the objects, and the nearest lidar returns as points (radius 0).
+
+        A return on a perceived object moves with it (its surface shape, which the
+        object's radius only approximates); any other return stands still.
+        """
+        cfg = self.config
+        radii = np.full(len(positions), cfg.object_radius) if radii is None else radii
+        # only objects that can come within reach during the horizon matter
+        travel = (np.hypot(velocities[:, 0], velocities[:, 1]) + self.controller.config.v_max) * cfg.governor_horizon
+        gap = np.hypot(positions[:, 0] - position[0], positions[:, 1] - position[1]) - radii - self.robot_radius
+        near = gap < travel + cfg.governor_margin
+        # owner -1 picks the appended zero row: a standing return
+        owner_velocities = np.concatenate([velocities, np.zeros((1, 2))])
+        positions, velocities, radii = positions[near], velocities[near], radii[near]
+        k = min(cfg.governor_lidar_points, len(lidar))
+        if k:
+            gap = np.hypot(lidar[:, 0] - position[0], lidar[:, 1] - position[1])
+            nearest = np.argpartition(gap, k - 1)[:k]
+            moving = owner_velocities[owners[nearest]]
+            positions = np.concatenate([positions, lidar[nearest]])
+            velocities = np.concatenate([velocities, moving])
+            radii = np.concatenate([radii, np.zeros(k)])
+        return Obstacles(positions, velocities, radii, self.map, self.robot_radius)
+
+    def _govern(self, command: UnicycleCommand | HolonomicCommand, pose: tuple[float, float, float],
+                velocity: FloatArray, obstacles: Obstacles) -> UnicycleCommand | HolonomicCommand:
+        """The governor's choice between ``command`` and its alternatives (see :mod:`flowfield.governor`)."""
+        cfg, limits = self.config, self.controller.config
+        times = self._times
+        x, y, yaw = pose
+        origin = np.array([x, y])
+        field = np.array([command], dtype=float)
+        # most steps the field's own command is clear: check it alone before the alternatives
+        if math.isinf(first_contact(origin, self._paths_of(field, x, y, yaw, velocity, times), times, obstacles,
+                                    cfg.governor_margin)[0]):
+            self._governed = None
+            return command
+        unicycle = isinstance(command, UnicycleCommand)
+        if unicycle:
+            candidates = unicycle_candidates(command, limits.v_max, limits.w_max)
+            scale = np.array([limits.v_max, limits.w_max])
+        else:
+            candidates = holonomic_candidates(command, limits.v_max)
+            scale = np.array([limits.v_max, limits.v_max])
+        paths = self._paths_of(candidates, x, y, yaw, velocity, times)
+        contact = first_contact(origin, paths, times, obstacles, cfg.governor_margin)
+        index = choose(candidates, contact, scale, self._governed)
+        chosen = candidates[index].tolist()
+        self._governed = None if index == 0 else (chosen[0], chosen[1])
+        return UnicycleCommand(*chosen) if unicycle else HolonomicCommand(*chosen)
+
+    def _paths_of(self, candidates: FloatArray, x: float, y: float, yaw: float, velocity: FloatArray,
+                  times: FloatArray) -> Paths:
+        """The governor's rollouts of ``candidates`` for this planner's controller."""
+        acceleration = self.controller.config.max_acceleration
+        if isinstance(self.controller, UnicycleController):
+            speed = float(velocity[0] * math.cos(yaw) + velocity[1] * math.sin(yaw))
+            return unicycle_paths(x, y, yaw, speed, candidates, times, acceleration)
+        return holonomic_paths(x, y, velocity, candidates, times, acceleration)
 
     def reached(self, position_xy: Sequence[float]) -> bool:
         """Whether ``position_xy`` is within the controller's goal tolerance."""
@@ -125,6 +205,7 @@ class FlowFieldPlanner:
             raise ValueError(f"robot_velocities must match points {points.shape}, got {moments.shape}")
         positions, velocities = _as_objects(obj_positions, obj_velocities)
         lidar = self._usable_lidar(lidar_points)
+        lidar = lidar[self._lidar_owners(lidar, positions, None) < 0]
         return self._terms(points, moments, positions, velocities, lidar)
 
     def field_on_grid(self, xs: np.ndarray, ys: np.ndarray,
@@ -146,6 +227,7 @@ class FlowFieldPlanner:
         points = np.stack([gx.ravel(), gy.ravel()], axis=1)
         positions, velocities = _as_objects(obj_positions, obj_velocities)
         lidar = self._usable_lidar(lidar_points)
+        lidar = lidar[self._lidar_owners(lidar, positions, None) < 0]
         if robot_velocity_xy is None:
             moments = None
         else:
@@ -160,7 +242,8 @@ class FlowFieldPlanner:
 
     # -------------------------------------------------------------- internals
     def _terms(self, points: FloatArray, moments: FloatArray | None, positions: FloatArray,
-               velocities: FloatArray, lidar: FloatArray, query: PathQuery | None = None) -> FieldTerms:
+               velocities: FloatArray, lidar: FloatArray, query: PathQuery | None = None,
+               radii: FloatArray | None = None) -> FieldTerms:
         cfg = self.config
         path = self.path
         query = path.query(points) if query is None else query
@@ -185,8 +268,14 @@ class FlowFieldPlanner:
             pairs = PairGeometry.of(points, positions)
             dipole = shape_dipole(dipole_raw(points, moments, positions, velocities, cfg, pairs), cfg)
             if cfg.object_core:
-                core = object_core(points, positions, velocities, self.robot_radius, cfg, pairs)
-            clearance = np.minimum(clearance, object_clearance(pairs, self.robot_radius, cfg))
+                core = object_core(points, positions, velocities, self.robot_radius, cfg, pairs, radii)
+            clearance = np.minimum(clearance, object_clearance(pairs, self.robot_radius, cfg, radii))
+        if cfg.goal_fade_distance > 0.0 and (len(positions) or len(lidar)):
+            # the goal stays reachable next to a standing person: the governor, not the field, keeps it safe there
+            goal = path.goal
+            near_goal = np.hypot(goal[0] - points[:, 0], goal[1] - points[:, 1]) / cfg.goal_fade_distance
+            fade = np.minimum(near_goal, 1.0) ** 2
+            dipole, core, lidar_rep = dipole * fade[:, None], core * fade[:, None], lidar_rep * fade[:, None]
         tangent = tangential(points, att, dipole + core + lidar_rep, moments, positions, velocities, cfg, pairs)
         return FieldTerms(att, map_rep, lidar_rep, dipole, core, tangent, clearance)
 
@@ -200,6 +289,17 @@ class FlowFieldPlanner:
             _, mapped_gap = self.map.nearest_obstacle(lidar)
             lidar = lidar[mapped_gap > self.config.lidar_map_tolerance]
         return lidar
+
+    def _lidar_owners(self, lidar: FloatArray, positions: FloatArray, radii: FloatArray | None) -> np.ndarray:
+        """Index of the object each return lies on (within ``lidar_object_tolerance`` of its edge), else -1."""
+        tolerance = self.config.lidar_object_tolerance
+        if not (len(lidar) and len(positions)) or tolerance == 0.0:
+            return np.full(len(lidar), -1)
+        dx = lidar[:, None, 0] - positions[None, :, 0]
+        dy = lidar[:, None, 1] - positions[None, :, 1]
+        excess = np.sqrt(dx * dx + dy * dy) - object_radii(radii, self.config) - tolerance
+        nearest = np.argmin(excess, axis=1)
+        return np.where(excess[np.arange(len(lidar)), nearest] <= 0.0, nearest, -1)
 
     def _set_router(self, static_map: StaticMap) -> None:
         self._router = GridRouter(static_map, self.robot_radius)
@@ -233,6 +333,15 @@ def _as_points(name: str, value: np.ndarray) -> FloatArray:
     if not np.isfinite(p).all():
         raise ValueError(f"{name} contains non-finite values")
     return p
+
+
+def _as_radii(radii: np.ndarray | None, count: int) -> FloatArray | None:
+    if radii is None:
+        return None
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    if r.shape != (count,) or not (np.isfinite(r).all() and (r > 0).all()):
+        raise ValueError(f"obj_radii must be {count} positive finite radii (m), one per object, got {radii!r}")
+    return r
 
 
 def _as_objects(positions: np.ndarray | None, velocities: np.ndarray | None) -> tuple[FloatArray, FloatArray]:

@@ -149,6 +149,22 @@ class StaticMap:
         gap = np.hypot(points[:, 0] - centres[:, 0], points[:, 1] - centres[:, 1])
         return centres, np.maximum(gap - 0.5 * self.resolution, 0.0)
 
+    def distance_at(self, xs: FloatArray, ys: FloatArray) -> FloatArray:
+        """Distance (m) from the cell of each point to the nearest obstacle surface, shaped as ``xs`` and ``ys``.
+
+        Looked up per cell (clipped to the grid): cheaper than :meth:`nearest_obstacle`,
+        within about a cell of it.
+        """
+        h, w = self.shape
+        cols = np.minimum(np.maximum(((xs - self.origin[0]) / self.resolution).astype(np.intp), 0), w - 1)
+        rows = np.minimum(np.maximum(((ys - self.origin[1]) / self.resolution).astype(np.intp), 0), h - 1)
+        return self._surface_distance[rows, cols]
+
+    @cached_property
+    def _surface_distance(self) -> FloatArray:
+        """Per cell, the distance (m) from its centre to the nearest obstacle surface (0 in obstacles)."""
+        return np.maximum(self._obstacle_distance_cells * self.resolution - 0.5 * self.resolution, 0.0)
+
     @cached_property
     def _distance_and_index(self) -> tuple[np.ndarray, np.ndarray]:
         return ndimage.distance_transform_edt(~self.occupied, return_indices=True)

@@ -282,6 +282,7 @@ class MovingObstaclesEnv(gym.Env):
             "distance_to_goal": ep.distance,
             "truth": truth,
             "detections": detections,
+            "scan": ep.last_scan,
         }
 
     # ------------------------------------------------------------ rendering

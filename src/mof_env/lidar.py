@@ -12,6 +12,7 @@ from mof_env.geometry import Pose
 from mof_env.maps import StaticMap
 from mof_env.obstacles import DynamicShapes
 from mof_env.raycasting import RayCaster
+from mof_env.records import ArrayRecord
 from mof_env.validation import check_bool, check_int, check_mount, check_number
 
 
@@ -62,8 +63,8 @@ class LidarConfig:
         return self.angle_min + self.angle_increment * np.arange(self.n_beams)
 
 
-@dataclass(frozen=True)
-class Scan:
+@dataclass(frozen=True, eq=False)
+class Scan(ArrayRecord):
     """One scan: ``ranges`` (m, +inf for no return) at ``angle_min + i * angle_increment`` in the sensor frame."""
 
     stamp: float

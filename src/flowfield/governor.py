@@ -1,0 +1,141 @@
+"""A time-to-collision governor: keeps the field's command unless its short-term path meets an object or the map.
+
+The field says where to go, not when: a robot that follows it at full
+speed drives into the path of crossing traffic, and a unicycle that stops
+to turn on the spot stands in a lane. The governor rolls the field's
+command and a fixed set of alternatives forward for ``horizon`` seconds
+(objects at constant velocity, commands held), and when the field's
+command meets an object sooner it takes the alternative closest to it that
+stays clear for the whole horizon, or, when none does, the one that meets
+something latest.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from flowfield.static_map import FloatArray, StaticMap
+
+_MAP_HORIZON = 1.0
+"""The map is checked over this much of the horizon (s) only: the map stands still, and a held command that
+meets it later is the field's to steer away from (it slows near walls), not a reason to stop."""
+_APPROACH_SLACK = 0.05
+"""An object already within reach counts as met only once it comes this much closer (m)."""
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """What the governor avoids: objects ``(K, 2)`` positions and velocities, radii ``(K,)``; and the map."""
+
+    positions: FloatArray
+    velocities: FloatArray
+    radii: FloatArray
+    static_map: StaticMap
+    robot_radius: float
+
+
+class Paths(NamedTuple):
+    """Positions of ``C`` rollouts at ``S`` times (m, ``map``): ``x`` and ``y``, ``(C, S)`` each."""
+
+    x: FloatArray
+    y: FloatArray
+
+
+def sample_times(horizon: float, step: float) -> FloatArray:
+    """Evenly spaced times ``dt, 2 dt, ...`` ending at ``horizon`` (s), ``dt`` as near ``step`` as fits."""
+    count = max(1, round(horizon / step))
+    return np.arange(1, count + 1) * (horizon / count)
+
+
+def unicycle_paths(x: float, y: float, yaw: float, speed: float, commands: FloatArray, times: FloatArray,
+                   acceleration: float) -> Paths:
+    """Rollouts of a unicycle at forward ``speed`` (m/s) holding each ``(v, w)`` of ``commands`` ``(C, 2)``.
+
+    ``v`` is reached at ``acceleration`` (m/s^2), ``w`` at once; positions at
+    the evenly spaced ``times`` ``(S,)``, integrated over their steps.
+    """
+    dt = times[0]
+    v = np.minimum(np.maximum(commands[:, 0, None], speed - acceleration * times), speed + acceleration * times)
+    heading = yaw + commands[:, 1, None] * (times - 0.5 * dt)   # mid-step heading of each step
+    return Paths(x + np.cumsum(v * np.cos(heading), axis=1) * dt, y + np.cumsum(v * np.sin(heading), axis=1) * dt)
+
+
+def holonomic_paths(x: float, y: float, velocity: FloatArray, commands: FloatArray, times: FloatArray,
+                    acceleration: float) -> Paths:
+    """Rollouts of a holonomic robot at ``velocity`` ``(2,)`` (m/s) holding each of ``commands`` ``(C, 2)``.
+
+    The velocity moves straight towards the command at ``acceleration`` (m/s^2).
+    """
+    dx, dy = commands[:, 0] - velocity[0], commands[:, 1] - velocity[1]
+    share = np.minimum(acceleration * times / np.maximum(np.hypot(dx, dy), 1e-12)[:, None], 1.0)   # (C, S)
+    dt = times[0]
+    return Paths(x + np.cumsum(velocity[0] + dx[:, None] * share, axis=1) * dt,
+                 y + np.cumsum(velocity[1] + dy[:, None] * share, axis=1) * dt)
+
+
+def first_contact(origin: FloatArray, paths: Paths, times: FloatArray, obstacles: Obstacles,
+                  margin: float) -> FloatArray:
+    """Time ``(C,)`` at which each path from ``origin`` first comes within ``margin`` of an object, or touches the
+    map within ``_MAP_HORIZON`` (inf: never).
+
+    An object already closer than that counts only when the path brings it
+    closer still, so a robot touching one can still drive away.
+    """
+    soon = int(np.searchsorted(times, _MAP_HORIZON, side="right"))
+    wall = obstacles.static_map.distance_at(paths.x[:, :soon], paths.y[:, :soon])
+    met = np.zeros(paths.x.shape, dtype=bool)
+    met[:, :soon] = wall < obstacles.robot_radius
+    if len(obstacles.positions):
+        ox, oy = obstacles.positions[:, 0], obstacles.positions[:, 1]
+        now = np.hypot(ox - origin[0], oy - origin[1])
+        limit = np.minimum(obstacles.radii + obstacles.robot_radius + margin, now - _APPROACH_SLACK)   # (K,)
+        fx = ox + obstacles.velocities[:, 0] * times[:, None]                     # (S, K)
+        fy = oy + obstacles.velocities[:, 1] * times[:, None]
+        dx, dy = paths.x[:, :, None] - fx, paths.y[:, :, None] - fy              # (C, S, K)
+        met |= (dx * dx + dy * dy < limit * np.abs(limit)).any(axis=2)
+    first = np.argmax(met, axis=1)
+    return np.where(met[np.arange(len(first)), first], times[first], math.inf)
+
+
+def choose(candidates: FloatArray, contact: FloatArray, scale: FloatArray,
+           previous: tuple[float, float] | None = None) -> int:
+    """Index of the command to use: 0 (the field's) when clear, else the clear one nearest the field's (and,
+    half as much, the ``previous`` step's choice), else the one that meets something latest.
+
+    ``contact`` ``(C,)`` is each candidate's first contact time (inf: clear); ``scale`` ``(2,)``
+    normalises the command components in the distances. Leaning towards the previous choice stops the
+    robot flipping between alternatives equally far from the field's command.
+    """
+    clear = np.isinf(contact)
+    if clear[0]:
+        return 0
+    distance = (((candidates - candidates[0]) / scale) ** 2).sum(axis=1)
+    if previous is not None:
+        distance = distance + 0.5 * (((candidates - np.asarray(previous)) / scale) ** 2).sum(axis=1)
+    chosen = clear if clear.any() else contact == contact.max()
+    return int(np.argmin(np.where(chosen, distance, math.inf)))
+
+
+_SLOWER = np.array([0.75, 0.5, 0.25, 0.0])
+"""The field's command is also tried at these fractions of its speed: slowing down keeps its direction."""
+
+
+def unicycle_candidates(command: tuple[float, float], v_max: float, w_max: float) -> FloatArray:
+    """The field's ``(v, w)`` first, then it slowed down, then a grid of forward speeds x turn rates ``(C, 2)``."""
+    v, w = command
+    slower = np.stack([_SLOWER * max(v, 0.0), np.full(len(_SLOWER), w)], axis=1)
+    grid = np.stack(np.meshgrid(np.linspace(0.0, v_max, 5), np.linspace(-w_max, w_max, 7)), axis=-1).reshape(-1, 2)
+    return np.concatenate([np.array([command], dtype=float), slower, grid])
+
+
+def holonomic_candidates(command: tuple[float, float], v_max: float) -> FloatArray:
+    """The field's velocity first, then it slowed down (to standing still), then 16 headings x 3 speeds ``(C, 2)``."""
+    angles = np.linspace(-math.pi, math.pi, 16, endpoint=False)
+    speeds = v_max * np.array([1.0 / 3.0, 2.0 / 3.0, 1.0])
+    ring = (speeds[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)[None]).reshape(-1, 2)
+    field = np.array([command], dtype=float)
+    return np.concatenate([field, _SLOWER[:, None] * field, ring])
