@@ -101,7 +101,7 @@ def _path_clearance(planner: FlowFieldPlanner) -> float:
 
 
 def test_path_goes_over_the_wall_with_the_robot_radius_and_near_shortest_length():
-    planner = _room_with_wall()
+    planner = _room_with_wall(config=FlowFieldConfig(path_margin=0.0))
     path = planner.set_goal((1.0, 1.0), (9.0, 1.0))
     np.testing.assert_allclose(path.waypoints[[0, -1]], [[1.0, 1.0], [9.0, 1.0]])
     assert _path_clearance(planner) >= 0.25 - 0.05
@@ -110,6 +110,26 @@ def test_path_goes_over_the_wall_with_the_robot_radius_and_near_shortest_length(
     bound = math.hypot(3.0, 3.0) + 1.0 + math.hypot(4.0, 3.0)
     assert bound < path.length < 1.06 * bound
     assert len(path.waypoints) <= 6                     # smoothed, not a staircase of cells
+
+
+def test_path_margin_keeps_the_route_off_corners_at_little_extra_length():
+    shortest = _room_with_wall(config=FlowFieldConfig(path_margin=0.0)).set_goal((1.0, 1.0), (9.0, 1.0))
+    planner = _room_with_wall(config=FlowFieldConfig(path_margin=0.3))
+    path = planner.set_goal((1.0, 1.0), (9.0, 1.0))
+    assert _path_clearance(planner) >= 0.25 + 0.3 - 0.05   # robot radius + margin, to a cell
+    assert shortest.length < path.length < 1.05 * shortest.length
+
+
+def test_path_margin_goes_through_the_middle_of_a_door():
+    """A 1.2 m door in a wall across a room: the shortest route grazes the door's frame, the margin centres it."""
+    door = np.array([[[5.0, 0.0], [5.0, 4.4]], [[5.0, 5.6], [5.0, 10.0]]])
+    static_map = StaticMap.from_geometry(np.concatenate([ROOM, door]), bounds=BOUNDS, resolution=0.05)
+    for margin, low, high in ((0.0, 4.4, 4.8), (0.3, 4.85, 5.15)):
+        planner = FlowFieldPlanner(static_map, 0.25, config=FlowFieldConfig(path_margin=margin))
+        path = planner.set_goal((2.0, 1.5), (8.0, 1.5))
+        crossing = path.point_at(np.linspace(0.0, path.length, 4000))
+        y_at_door = crossing[np.argmin(np.abs(crossing[:, 0] - 5.0)), 1]
+        assert low <= y_at_door <= high, (margin, y_at_door)
 
 
 @pytest.mark.parametrize("start, goal, message", [
@@ -183,7 +203,7 @@ def test_config_presets_differ_only_in_the_fixes():
     changed = {k for k, v in default.to_dict().items() if published.to_dict()[k] != v}
     assert changed == {"object_core", "pass_side", "smooth_dipole", "progress_preserving_repulsion",
                        "robot_moment", "governor_horizon", "memory_hold", "goal_fade_distance", "lidar_range",
-                       "lidar_object_tolerance", "name"}
+                       "lidar_object_tolerance", "path_margin", "name"}
     assert ControllerConfig.published().reverse_speed == 0.0 < ControllerConfig().reverse_speed
 
 

@@ -25,6 +25,9 @@ class FlowFieldConfig:
 
     path_lookahead: float = 0.8
     """The path tangent at a point is taken towards the path point this far ahead (arc length)."""
+    path_margin: float = 0.3
+    """Fix: the global route keeps this much clearance (m, robot edge to obstacle) where it can, through the
+    middle of doors and corridors, instead of grazing the inflated corners (0: the shortest route, published)."""
     static_gain: float = 1.5
     """Repulsion from the map and from lidar returns at contact."""
     static_influence: float = 1.0
@@ -108,7 +111,7 @@ class FlowFieldConfig:
         _check_range("static_rho_max", self.static_rho_max, 1.0, math.inf, low_open=True)
         for name in ("dipole_threshold", "dipole_softening", "core_horizon", "tangential_gain",
                      "lidar_map_tolerance", "governor_horizon", "governor_margin", "memory_hold",
-                     "goal_fade_distance", "lidar_range", "lidar_object_tolerance"):
+                     "goal_fade_distance", "lidar_range", "lidar_object_tolerance", "path_margin"):
             _check_range(name, getattr(self, name), 0.0, math.inf)
         if isinstance(self.governor_lidar_points, bool) or not isinstance(self.governor_lidar_points, int) \
                 or not 0 <= self.governor_lidar_points <= 10_000:
@@ -128,7 +131,7 @@ class FlowFieldConfig:
         return cls.from_dict(
             dict(object_core=False, pass_side="none", smooth_dipole=False, robot_moment="velocity",
                  progress_preserving_repulsion=False, governor_horizon=0.0, memory_hold=0.0, goal_fade_distance=0.0,
-                 lidar_range=0.0, lidar_object_tolerance=0.0, name="published")
+                 lidar_range=0.0, lidar_object_tolerance=0.0, path_margin=0.0, name="published")
             | overrides
         )
 

@@ -90,13 +90,23 @@ class GlobalPath:
 
 
 class GridRouter:
-    """Routes to one goal on the map inflated by the robot radius (cost-to-go from the goal, then any start)."""
+    """Routes to one goal on the map inflated by the robot radius (cost-to-go from the goal, then any start).
 
-    def __init__(self, static_map: StaticMap, robot_radius: float):
+    With a ``margin`` (m), a cell whose clearance (robot edge to obstacle
+    surface) is below it costs up to ``1 + margin_cost`` times its length, so
+    routes keep to the middle of doors and corridors; line-of-sight smoothing
+    then never brings the route closer to obstacles than the grid route was
+    (up to the margin). ``margin`` 0: the shortest route, touching the inflation.
+    """
+
+    def __init__(self, static_map: StaticMap, robot_radius: float, margin: float = 0.0, margin_cost: float = 2.0):
         self.map = static_map
         self.robot_radius = float(robot_radius)
+        self.margin = float(margin)
         self.blocked = static_map.inflated(robot_radius)
-        self._graph = _grid_graph(~self.blocked, static_map.resolution)
+        self.clearance = static_map.surface_distance - self.robot_radius
+        shortfall = np.clip((self.margin - self.clearance) / self.margin, 0.0, 1.0) if self.margin > 0 else 0.0
+        self._graph = _grid_graph(~self.blocked, static_map.resolution, 1.0 + margin_cost * shortfall)
         self._goal: FloatArray | None = None
         self._goal_node = -1
         self._predecessors: np.ndarray | None = None
@@ -131,7 +141,12 @@ class GridRouter:
         rows, cols = np.divmod(np.asarray(cells), self.blocked.shape[1])
         waypoints = self.map.cell_centres(rows, cols)
         waypoints = np.vstack([start, waypoints[1:-1], self._goal])  # exact end points, not cell centres
-        return GlobalPath(_smooth_by_line_of_sight(waypoints, self.blocked, self.map), lookahead)
+        kept = _smooth_by_line_of_sight(waypoints, self.blocked, self._clearance_of(rows, cols), self)
+        return GlobalPath(kept, lookahead)
+
+    def _clearance_of(self, rows: np.ndarray, cols: np.ndarray) -> FloatArray:
+        """The clearance the smoothed route keeps at each grid waypoint: the cell's, capped at the margin."""
+        return np.minimum(self.clearance[rows, cols], self.margin)
 
     def _free_node(self, point: FloatArray, what: str) -> int:
         rows, cols, inside = self.map.cells_of(np.atleast_2d(point))
@@ -156,16 +171,21 @@ class GridRouter:
         return r * self.blocked.shape[1] + c
 
 
-def _grid_graph(free: np.ndarray, resolution: float) -> coo_matrix:
-    """Undirected 8-connected graph of free cells; diagonal moves may not cut an obstacle's corner."""
+def _grid_graph(free: np.ndarray, resolution: float, cell_cost: FloatArray | float = 1.0) -> coo_matrix:
+    """Undirected 8-connected graph of free cells; diagonal moves may not cut an obstacle's corner.
+
+    A move costs its length times the mean ``cell_cost`` of its two cells.
+    """
     h, w = free.shape
     ids = np.arange(h * w).reshape(h, w)
+    weight = np.broadcast_to(np.asarray(cell_cost, dtype=float), free.shape).ravel()
     rows, cols, costs = [], [], []
 
-    def link(a: np.ndarray, b: np.ndarray, ok: np.ndarray, cost: float) -> None:
-        rows.append(a[ok])
-        cols.append(b[ok])
-        costs.append(np.full(int(ok.sum()), cost))
+    def link(a: np.ndarray, b: np.ndarray, ok: np.ndarray, length: float) -> None:
+        a, b = a[ok], b[ok]
+        rows.append(a)
+        cols.append(b)
+        costs.append(length * 0.5 * (weight[a] + weight[b]))
 
     link(ids[:, :-1], ids[:, 1:], free[:, :-1] & free[:, 1:], resolution)
     link(ids[:-1, :], ids[1:, :], free[:-1, :] & free[1:, :], resolution)
@@ -176,26 +196,36 @@ def _grid_graph(free: np.ndarray, resolution: float) -> coo_matrix:
     return coo_matrix((np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w))
 
 
-def _smooth_by_line_of_sight(waypoints: FloatArray, blocked: np.ndarray, static_map: StaticMap) -> FloatArray:
-    """Greedy string pulling: from each kept waypoint jump to the farthest one in free line of sight."""
+def _smooth_by_line_of_sight(waypoints: FloatArray, blocked: np.ndarray, keep: FloatArray,
+                             router: GridRouter) -> FloatArray:
+    """Greedy string pulling: from each kept waypoint jump to the farthest one in free line of sight.
+
+    ``keep`` ``(N,)``: per waypoint, the clearance (m) a shortcut passing it
+    must keep; a shortcut from ``i`` to ``j`` keeps the least of ``keep[i..j]``.
+    """
     kept = [0]
     last = len(waypoints) - 1
     while kept[-1] < last:
         i = kept[-1]
         candidates = np.arange(i + 1, last + 1)
-        visible = _lines_free(waypoints[i], waypoints[candidates], blocked, static_map)
+        least = np.minimum.accumulate(keep[i + 1 :])
+        visible = _lines_free(waypoints[i], waypoints[candidates], blocked, router, least)
         visible[0] = True  # neighbouring grid cells are always connected
         kept.append(int(candidates[np.flatnonzero(visible)[-1]]))
     return waypoints[kept]
 
 
-def _lines_free(a: FloatArray, ends: FloatArray, blocked: np.ndarray, static_map: StaticMap) -> np.ndarray:
-    """Whether each straight line from ``a`` to ``ends[j]`` crosses only free cells (sampled at a quarter cell)."""
+def _lines_free(a: FloatArray, ends: FloatArray, blocked: np.ndarray, router: GridRouter,
+                least: FloatArray) -> np.ndarray:
+    """Whether each straight line from ``a`` to ``ends[j]`` crosses only free cells with at least ``least[j]``
+    clearance (sampled at a quarter cell)."""
+    static_map = router.map
     lengths = np.hypot(ends[:, 0] - a[0], ends[:, 1] - a[1])
     n = int(np.ceil(lengths.max() / (0.25 * static_map.resolution))) + 2
     t = np.linspace(0.0, 1.0, n)
     samples = a + t[None, :, None] * (ends[:, None, :] - a)
     rows, cols, inside = static_map.cells_of(samples.reshape(-1, 2))
-    hit = (blocked[rows, cols] | ~inside).reshape(len(ends), n)
+    narrow = router.clearance[rows, cols].reshape(len(ends), n) < least[:, None] - 1e-9
+    hit = (blocked[rows, cols] | ~inside).reshape(len(ends), n) | narrow
     # the first and last samples sit in the start/end cells, which may lie in the margin after snapping
     return ~hit[:, 1:-1].any(axis=1)

@@ -302,7 +302,7 @@ class FlowFieldPlanner:
         return np.where(excess[np.arange(len(lidar)), nearest] <= 0.0, nearest, -1)
 
     def _set_router(self, static_map: StaticMap) -> None:
-        self._router = GridRouter(static_map, self.robot_radius)
+        self._router = GridRouter(static_map, self.robot_radius, self.config.path_margin)
 
     def _replan(self, position: FloatArray) -> None:
         self._path = self._router.path_from(position, self.config.path_lookahead, snap_start=True)

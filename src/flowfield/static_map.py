@@ -158,10 +158,10 @@ class StaticMap:
         h, w = self.shape
         cols = np.minimum(np.maximum(((xs - self.origin[0]) / self.resolution).astype(np.intp), 0), w - 1)
         rows = np.minimum(np.maximum(((ys - self.origin[1]) / self.resolution).astype(np.intp), 0), h - 1)
-        return self._surface_distance[rows, cols]
+        return self.surface_distance[rows, cols]
 
     @cached_property
-    def _surface_distance(self) -> FloatArray:
+    def surface_distance(self) -> FloatArray:
         """Per cell, the distance (m) from its centre to the nearest obstacle surface (0 in obstacles)."""
         return np.maximum(self._obstacle_distance_cells * self.resolution - 0.5 * self.resolution, 0.0)
 
