@@ -39,10 +39,10 @@ def test_tasks_cut_every_cell_into_chunks_of_the_same_seeds():
 
 
 def test_ppo_cells_without_a_model_are_skipped_with_a_note():
-    config = NavigationBenchConfig(scenarios=("office",), policies=("ppo", "straight"), episodes=2)
+    config = NavigationBenchConfig(scenarios=("navigation",), policies=("ppo", "straight"), episodes=2)
     cells, skipped = config.cells()
     assert [c.policy for c in cells] == ["straight", "straight"]
-    assert skipped == ["office/ppo: no model (pass --model office=PATH)"]
+    assert skipped == ["navigation/ppo: no model (pass --model navigation=PATH)"]
 
 
 def test_bad_config_names_the_field():

@@ -12,10 +12,12 @@ from agents.policy import Policy
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 SHIPPED_MODELS = {
-    "crossing": MODELS_DIR / "ppo_crossing.zip",
+    "crossing": MODELS_DIR / "ppo_residual_crossing.zip",
     "crowdnav_circle": MODELS_DIR / "ppo_crowdnav_circle.zip",
+    "office": MODELS_DIR / "ppo_residual_office.zip",
 }
-"""Pretrained PPO models by scenario; each ``NAME.zip`` has its training config beside it as ``NAME.json``."""
+"""Pretrained PPO models by scenario (``ppo_residual_*``: residual agents on the flow field); each ``NAME.zip``
+has its training config beside it as ``NAME.json``."""
 
 
 def shipped_model(scenario: str) -> Path:
