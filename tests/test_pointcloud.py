@@ -232,39 +232,35 @@ def test_empty_cloud_gives_no_returns() -> None:
         assert ranges.shape == (360,) and np.isinf(ranges).all()
 
 
+def random_case(rng: np.random.Generator, max_points: int, **settings: float) -> tuple[np.ndarray, CloudProjection]:
+    """A small random cloud (some NaN coordinates) and a projection of random geometry with ``settings``."""
+    points = rng.uniform(-3, 3, (int(rng.integers(1, max_points)), 3))
+    points[rng.random(points.shape[0]) < 0.1, int(rng.integers(0, 3))] = np.nan
+    projection = CloudProjection(
+        z_min=-1.0,
+        z_max=1.5,
+        leaf=float(rng.choice([0.0, 0.05, 0.4, 1.0])),
+        fov=float(rng.choice([math.pi, 2 * math.pi, math.radians(270), 1.0])),
+        n_bins=int(rng.choice([7, 100, 360])),
+        optical=bool(rng.random() < 0.3),
+        range_max=float(rng.choice([2.5, 10.0])),
+        **settings,
+    )
+    return points, projection
+
+
 def test_matches_a_per_point_loop_on_random_clouds() -> None:
     rng = np.random.default_rng(7)
     for _ in range(120):
-        points = rng.uniform(-3, 3, (int(rng.integers(1, 30)), 3))
-        points[rng.random(points.shape[0]) < 0.1, int(rng.integers(0, 3))] = np.nan
-        p = CloudProjection(
-            z_min=-1.0,
-            z_max=1.5,
-            leaf=float(rng.choice([0.0, 0.05, 0.4, 1.0])),
-            fov=float(rng.choice([math.pi, 2 * math.pi, math.radians(270), 1.0])),
-            n_bins=int(rng.choice([7, 100, 360])),
-            optical=bool(rng.random() < 0.3),
-            range_max=float(rng.choice([2.5, 10.0])),
-        )
+        points, p = random_case(rng, 30)
         np.testing.assert_allclose(p.project(points), brute_force(p, points), rtol=1e-5)
 
 
 def test_surface_means_match_a_per_point_loop_on_random_clouds() -> None:
     rng = np.random.default_rng(11)
     for _ in range(120):
-        points = rng.uniform(-3, 3, (int(rng.integers(1, 40)), 3))
-        points[rng.random(points.shape[0]) < 0.1, int(rng.integers(0, 3))] = np.nan
-        p = CloudProjection(
-            z_min=-1.0,
-            z_max=1.5,
-            leaf=float(rng.choice([0.0, 0.05, 0.4, 1.0])),
-            fov=float(rng.choice([math.pi, 2 * math.pi, math.radians(270), 1.0])),
-            n_bins=int(rng.choice([7, 100, 360])),
-            optical=bool(rng.random() < 0.3),
-            range_max=float(rng.choice([2.5, 10.0])),
-            surface_depth=float(rng.choice([0.05, 0.5, 3.0])),
-            surface_growth=float(rng.choice([0.0, 0.05])),
-        )
+        depth, growth = float(rng.choice([0.05, 0.5, 3.0])), float(rng.choice([0.0, 0.05]))
+        points, p = random_case(rng, 40, surface_depth=depth, surface_growth=growth)
         np.testing.assert_allclose(p.project(points), brute_force_surface(p, points), rtol=1e-5)
 
 
