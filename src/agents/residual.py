@@ -62,7 +62,7 @@ def _flat_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ResidualFlowField(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """An environment whose actions correct the flow-field policy's; its observations are flattened (continuous actions)."""
+    """An environment whose (continuous) actions correct the flow-field policy's; observations are flattened."""
 
     def __init__(self, env: gym.Env, perception: Perception = "detector", scale: float = DEFAULT_SCALE) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, perception=perception, scale=scale)
@@ -79,7 +79,8 @@ class ResidualFlowField(gym.Wrapper, gym.utils.RecordConstructorArgs):
         )
         self._base: np.ndarray | None = None
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
         self.planner.reset(scene_of(self.env))
         return self._observe(observation, info), info

@@ -166,12 +166,10 @@ class CloudProjection:
     def _project_points_compiled(self, xyz: np.ndarray) -> np.ndarray:
         """:meth:`project` of points without voxels through the loop kernels: the same bits."""
         columns, low, high = self._height_band()
-        r2_max = _F32_MAX if self.range_max is None else _F32(self.range_max) ** 2
         kind = xyz.dtype.type
+        # Run as plain Python (without numba) the kernels warn on casting huge inputs to float32.
         with np.errstate(invalid="ignore", over="ignore"):
-            x, y, r2 = cloud_kernels.kept_points(
-                xyz, *columns, self.optical, kind(low), kind(high), _F32(self.range_min) ** 2, r2_max,
-            )
+            x, y, r2 = cloud_kernels.kept_points(xyz, *columns, self.optical, kind(low), kind(high), *self._r2_limits())
         where = self._bin_position(np.arctan2(y, x))
         return cloud_kernels.binned_ranges(
             where, r2, self.n_bins, self.sees_360, self.surface_depth, self.surface_growth,
@@ -232,13 +230,16 @@ class CloudProjection:
             np.negative(y, out=y)
         r2 = x * x + y * y
         # NaN fails every comparison and the finite bound drops inf, so both leave here.
-        ok = (r2 > _F32(self.range_min) ** 2) & (
-            r2 <= (_F32_MAX if self.range_max is None else _F32(self.range_max) ** 2)
-        )
+        r2_min, r2_max = self._r2_limits()
+        ok = (r2 > r2_min) & (r2 <= r2_max)
         if ok.all():
             return x, y, r2
         index = np.flatnonzero(ok)
         return x.take(index), y.take(index), r2.take(index)
+
+    def _r2_limits(self) -> tuple[np.float32, np.float32]:
+        """Squared range limits (float32): kept points lie in ``(r2_min, r2_max]``."""
+        return _F32(self.range_min) ** 2, _F32_MAX if self.range_max is None else _F32(self.range_max) ** 2
 
     def _height_band(self) -> tuple[tuple[int, int, int], float, float]:
         """The input columns of body x, y and height, and the band of kept heights in the input's own sign."""
@@ -294,7 +295,7 @@ class CloudProjection:
 
 @dataclass(frozen=True)
 class _Runs:
-    """Runs of bins entered into the block table: its two cells, first bin, length (``None``: one bin) and squared range."""
+    """Runs of bins entered into the block table: two cells, first bin, length (``None``: one bin), squared range."""
 
     cell_a: np.ndarray
     cell_b: np.ndarray
