@@ -21,6 +21,7 @@ from mof_env.camera import (
 from mof_env.geometry import Segments, nearest_gaps_arrays, nearest_gaps_loop
 from mof_env.lidar import finish_ranges_arrays, finish_ranges_loop
 from mof_env.maps import StaticMap
+from mof_env.noise import standard_normals
 from mof_env.observations import object_rows_arrays, object_rows_loop
 from mof_env.obstacles import DynamicShapes
 from mof_env.raycasting import RayCaster, cast_arrays, cast_loop
@@ -127,6 +128,14 @@ def test_pixel_and_point_loops_equal_their_array_versions(frame):
             _assert_same((points,), (cloud_points_loop(*point_args),))
             _assert_same((points,), (_plain(cloud_points_loop)(*point_args),))
     assert on_obstacles > 100
+
+
+@pytest.mark.parametrize("n", [0, 1, 361, 5000])
+def test_compiled_normal_draws_are_numpys_and_leave_the_same_state(n):
+    ours, numpys = np.random.default_rng(11), np.random.default_rng(11)
+    assert np.array_equal(standard_normals(ours, n), numpys.standard_normal(n))
+    assert ours.bit_generator.state == numpys.bit_generator.state
+    assert np.array_equal(ours.random(5), numpys.random(5))
 
 
 def test_timeline_state_is_the_same_for_any_order_of_queries():

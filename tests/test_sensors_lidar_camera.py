@@ -80,6 +80,9 @@ def test_lidar_config_rejects_bad_values():
         LidarConfig(mount=(0.0, 0.0))
 
 
+_F32_TOL = 1e-6  # clouds are float32, as depth cameras publish them: ~2e-7 m resolution at 3 m
+
+
 def _camera(**kw):
     config = CameraConfig(enabled=True, noise_std=0.0, **kw)
     return config, DepthCamera(config, StaticMap.rectangle(-10, -10, 3.0, 10), np.array([0.5]))
@@ -88,13 +91,14 @@ def _camera(**kw):
 def test_camera_sees_the_wall_at_its_depth_and_the_floor_below():
     config, camera = _camera(frame="body", mount=(0.0, 0.0, 0.4, 0.0), include_floor=True)
     cloud = camera.capture(0.0, (0.0, 0.0, 0.0), _circles(), np.random.default_rng(0))
+    assert cloud.points.dtype == np.float32
     x, y, z = cloud.points.T
     wall = np.isclose(x, 3.0)
     floor = np.isclose(z, -0.4)
     assert wall.sum() > 0 and floor.sum() > 0 and np.all(wall | floor)
-    assert np.all(np.abs(np.arctan2(y, x)) <= config.fov_horizontal / 2 + 1e-9)
+    assert np.all(np.abs(np.arctan2(y, x)) <= config.fov_horizontal / 2 + _F32_TOL)
     # Floor points lie in front of the wall; wall points span the heights the vertical FOV allows.
-    assert x[floor].max() <= 3.0 + 1e-9
+    assert x[floor].max() <= 3.0 + _F32_TOL
     assert z[wall].max() == pytest.approx(3.0 * math.tan(config.fov_vertical / 2) * (1 - 1 / config.height), rel=0.05)
 
 
@@ -104,10 +108,10 @@ def test_camera_points_on_an_obstacle_stop_at_its_height():
     x, y, z = cloud.points.T
     on_obstacle = x < 2.0
     assert on_obstacle.any()
-    assert z[on_obstacle].max() <= 0.5 - 0.3 + 1e-9 and z[on_obstacle].min() >= -0.3 - 1e-9
+    assert z[on_obstacle].max() <= 0.5 - 0.3 + _F32_TOL and z[on_obstacle].min() >= -0.3 - _F32_TOL
     r = np.hypot(x[on_obstacle] - 1.5, y[on_obstacle])
-    np.testing.assert_allclose(r, 0.35, atol=1e-9)
-    above = z > 0.2 + 1e-9
+    np.testing.assert_allclose(r, 0.35, atol=_F32_TOL)
+    above = z > 0.2 + _F32_TOL
     assert np.allclose(x[above], 3.0)  # rays over the obstacle reach the wall
 
 
@@ -125,6 +129,19 @@ def test_camera_depth_noise_grows_with_depth():
     camera = DepthCamera(config, StaticMap.rectangle(-10, -10, 4.0, 10), np.zeros(0))
     x = camera.capture(0.0, (0.0, 0.0, 0.0), _circles(), np.random.default_rng(3)).points[:, 0]
     assert np.std(x - 4.0) == pytest.approx(0.01 * 16.0, rel=0.1)
+
+
+def test_seeded_noisy_frames_are_reproducible_and_differ_between_seeds():
+    config = CameraConfig(enabled=True, noise_std=0.01, frame="body")
+
+    def frames(seed):
+        camera = DepthCamera(config, StaticMap.rectangle(-5, -5, 3.0, 5), np.array([0.5]))
+        rng = np.random.default_rng(seed)
+        return [camera.capture(0.1 * k, (0.0, 0.0, 0.0), _circles((1.5, 0.2, 0.3)), rng).points for k in range(20)]
+
+    a, b, c = frames(5), frames(5), frames(6)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert not any(np.array_equal(x, y) for x, y in zip(a, c))
 
 
 def test_odometry_without_drift_is_the_motion_since_the_start():

@@ -16,9 +16,9 @@ from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
-from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows
-from detector.segmentation import ScanGeometry, Segments, segment
-from detector.tracking import NO_PARENT, compensated_seeds, follow, link_to_previous
+from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows, tracked_rows
+from detector.segmentation import ScanGeometry, Segments
+from detector.tracking import NO_PARENT, follow, segment_and_link
 
 if TYPE_CHECKING:
     from detector.pointcloud import CloudProjection
@@ -31,7 +31,8 @@ _STILL = 1e-6  # below this relative motion (m, rad) the sensor is taken as not 
 _PREFILTER = {"surface": 1.0, "centre": 0.5}
 _STILL_POSE = (0.0, 0.0, 0.0)
 _NO_POSES = np.empty((0, 4))
-_OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)  # their results need no checking
+_OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)
+_FramePlan = tuple[list[str], int, bool, "list[int] | None", "list[int] | None"]
 
 
 @dataclass(frozen=True)
@@ -42,15 +43,17 @@ class _Slot:
     segments: Segments
     poses: dict[str, Pose2D]
     parent: np.ndarray
+    rows: np.ndarray
+    """(F, 4) rows of x, y, cos yaw, sin yaw of ``poses``, in their order."""
 
-    @functools.cached_property
-    def _trig(self) -> dict[str, tuple[float, float, float, float]]:
-        return {f: (x, y, math.cos(yaw), math.sin(yaw)) for f, (x, y, yaw) in self.poses.items()}
+    @classmethod
+    def make(cls, stamp: float, segments: Segments, poses: dict[str, Pose2D], parent: np.ndarray) -> _Slot:
+        rows = np.array([(x, y, math.cos(yaw), math.sin(yaw)) for x, y, yaw in poses.values()]) if poses else _NO_POSES
+        return cls(stamp, segments, poses, parent, rows)
 
-    def pose_rows(self, names: list[str]) -> np.ndarray:
-        """(F, 4) rows of x, y, cos yaw, sin yaw of the posed frames among ``names`` (after the sensor's)."""
-        trig = self._trig
-        return np.array([trig[f] for f in names[1:]]) if len(names) > 1 else _NO_POSES
+    def pose_rows(self, index: list[int] | None) -> np.ndarray:
+        """The rows of the poses at ``index`` (``None``: all, in their order)."""
+        return self.rows if index is None else self.rows[index]
 
 
 class Bank:
@@ -118,7 +121,15 @@ class Bank:
         self._count = 0
         self.projection: CloudProjection | None = None
         self._no_objects = MovingObjectArray.empty(0.0, name, sensor_frame)
-        self._plans: dict[tuple[tuple[str, ...], tuple[str, ...]], tuple[list[str], int, bool]] = {}
+        self._plans: dict[tuple[tuple[str, ...], tuple[str, ...]], _FramePlan] = {}
+        cfg, g = self.config, self.geometry
+        self._thresholds = (  # report_rows' settings, in its order
+            cfg.th_speed_min, cfg.move_beams, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
+            cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
+            cfg.static_tolerance, cfg.static_fraction, g.angle_min, g.angle_increment,
+        )
+        self._batch = getattr(self.confidence, "batch", None)
+        self._trusted = isinstance(self.confidence, _OWN_CONFIDENCES)  # their results need no checking
 
     @classmethod
     def for_cloud(cls, config: BankConfig | None, projection: CloudProjection, **kwargs: Any) -> Bank:
@@ -216,13 +227,15 @@ class Bank:
         pose_map = validate_poses(poses)
         if self.config.alpha < 1.0 and self._slots:
             r = self._smoothed(r, self._slots[-1].segments.ranges)
-        segments = segment(
-            r, self.geometry, self._unit,
-            dist_min=self._dist_min, dist_max=self._dist_max, edge_max=self.config.th_edge_max,
-        )
         previous = self._slots[-1] if self._slots else None
-        parent = self._link(segments, pose_map, previous) if previous else np.full(segments.count + 1, NO_PARENT)
-        self._slots.append(_Slot(stamp, segments, pose_map, parent))
+        cfg = self.config
+        moved = self._motion(previous.poses, pose_map) if previous and cfg.ego_compensation else None
+        segments, parent = segment_and_link(
+            r, self.geometry, self._unit, previous.segments if previous else None, moved,
+            dist_min=self._dist_min, dist_max=self._dist_max, edge_max=cfg.th_edge_max,
+            pts_min=cfg.th_pts_min, width_max=cfg.th_width_max, dist_delta_max=cfg.th_dist_delta_max,
+        )
+        self._slots.append(_Slot.make(stamp, segments, pose_map, parent))
         self._count += 1
         if self._first_stamp is None:
             self._first_stamp = stamp
@@ -250,7 +263,7 @@ class Bank:
                 f"{self.name}: expected {self.geometry.n_points} ranges (one per beam), got shape {r.shape}"
             )
         r = r.astype(np.float64, copy=True)
-        if not (r >= 0.0).all():
+        if not r.min() >= 0.0:  # NaN and negative readings (NaN propagates through min)
             negative = np.flatnonzero(r < 0.0)
             finite_negative = negative[np.isfinite(r[negative])]
             if finite_negative.size:
@@ -278,19 +291,6 @@ class Bank:
         self._slots = deque(self._slots, maxlen=self._size)
 
     # -------------------------------------------------------------- tracking
-    def _link(self, segments: Segments, poses: dict[str, Pose2D], previous: _Slot) -> np.ndarray:
-        cfg = self.config
-        seeds = expected = None
-        if cfg.ego_compensation:
-            moved = self._motion(previous.poses, poses)
-            if moved is not None:
-                seeds, expected = compensated_seeds(segments, moved, self.geometry, self._unit)
-        return link_to_previous(
-            segments, previous.segments,
-            pts_min=cfg.th_pts_min, width_max=cfg.th_width_max, dist_delta_max=cfg.th_dist_delta_max,
-            seeds=seeds, expected_range=expected,
-        )
-
     @staticmethod
     def _motion(older: dict[str, Pose2D], newer: dict[str, Pose2D]) -> Pose2D | None:
         """The newer sensor pose in the older sensor frame, from a world frame both scans have."""
@@ -306,37 +306,33 @@ class Bank:
         newest, oldest = slots[-1], slots[0]
         new_seg, old_seg = newest.segments, oldest.segments
         parents = [slots[i].parent for i in range(len(slots) - 1, 0, -1)]
-        old_runs = follow(parents, np.arange(new_seg.count))
-        runs = (old_runs != NO_PARENT).nonzero()[0]
-        if runs.size == 0:
-            return self._empty()
         cfg = self.config
         dt = newest.stamp - oldest.stamp
-        names, world, transform_ok = self._frame_plan(tuple(newest.poses), tuple(oldest.poses))
+        names, world, transform_ok, new_index, old_index = self._frame_plan(tuple(newest.poses), tuple(oldest.poses))
         moved = self._motion(oldest.poses, newest.poses) if cfg.shadow_suppression else None
-        g = self.geometry
-        new_poses, old_poses = newest.pose_rows(names), oldest.pose_rows(names)
+        new_poses, old_poses = newest.pose_rows(new_index), oldest.pose_rows(old_index)
+        motion = (np.array(moved or _STILL_POSE), moved is not None)
         if COMPILED:
-            data = (new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges,
-                    self._unit[1], self._unit[2], new_poses, old_poses)
+            table = tracked_rows(
+                tuple(parents), new_seg.table, old_seg.table, new_seg.ranges, old_seg.ranges, self._unit[1],
+                self._unit[2], new_poses, old_poses, world, dt, *motion, *self._thresholds,
+            )
         else:
+            old_runs = follow(parents, np.arange(new_seg.count))
+            runs = (old_runs != NO_PARENT).nonzero()[0]
             # Plain Python reads list items several times faster than array items.
             (new_table, new_r), (old_table, old_r) = new_seg.lists, old_seg.lists
-            data = (new_table, old_table, runs.tolist(), old_runs[runs].tolist(), new_r, old_r,
-                    self._cos, self._sin, new_poses.tolist(), old_poses.tolist())
-        table = report_rows(
-            *data, world, dt, cfg.th_speed_min, cfg.move_beams, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
-            cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
-            cfg.static_tolerance, cfg.static_fraction, np.array(moved or _STILL_POSE), moved is not None,
-            g.angle_min, g.angle_increment,
-        )
+            table = report_rows(
+                new_table, old_table, runs.tolist(), old_runs[runs].tolist(), new_r, old_r, self._cos, self._sin,
+                new_poses.tolist(), old_poses.tolist(), world, dt, *motion, *self._thresholds,
+            )
         if not len(table):
             return self._empty()
-        batch = getattr(self.confidence, "batch", None)
-        if batch is None:
+        if self._batch is None:
             return self._with_user_confidence(table, names, newest.stamp, oldest.stamp, transform_ok)
-        confidence = batch(table[:, rep.WIDTH], table[:, rep.WIDTH_OLD], table[:, rep.DISTANCE], cfg, dt, transform_ok)
-        if not isinstance(self.confidence, _OWN_CONFIDENCES):
+        columns = table.T
+        confidence = self._batch(columns[rep.WIDTH], columns[rep.WIDTH_OLD], columns[rep.DISTANCE], cfg, dt, transform_ok)
+        if not self._trusted:
             confidence = self._checked_confidence(confidence, len(table))
         reported = confidence >= cfg.th_conf_min
         if not reported.all():
@@ -356,22 +352,23 @@ class Bank:
     ) -> MovingObjectArray:
         """The MovingObjectArray of the objects whose rows (see :mod:`detector.reporting`) make ``table``."""
         frames = TableFrames(table, names, FIXED_COLUMNS, FRAME_COLUMNS)
+        columns = table.T  # a row of the transpose is a column of the table, and the cheapest view to make
         return MovingObjectArray(
             stamp=stamp,
             stamp_old=stamp_old,
             origin=self.name,
             sensor_frame=self.sensor_frame,
             frames=frames,
-            seen_width=table[:, rep.WIDTH],
-            angle_begin=table[:, rep.ANGLE_BEGIN],
-            angle_end=table[:, rep.ANGLE_END],
-            distance_at_angle_begin=table[:, rep.RANGE_AT_BEGIN],
-            distance_at_angle_end=table[:, rep.RANGE_AT_END],
-            distance=table[:, rep.DISTANCE],
-            closest_distance=table[:, rep.CLOSEST_RANGE],
-            angle_for_closest_distance=table[:, rep.CLOSEST_ANGLE],
+            seen_width=columns[rep.WIDTH],
+            angle_begin=columns[rep.ANGLE_BEGIN],
+            angle_end=columns[rep.ANGLE_END],
+            distance_at_angle_begin=columns[rep.RANGE_AT_BEGIN],
+            distance_at_angle_end=columns[rep.RANGE_AT_END],
+            distance=columns[rep.DISTANCE],
+            closest_distance=columns[rep.CLOSEST_RANGE],
+            angle_for_closest_distance=columns[rep.CLOSEST_ANGLE],
             confidence=np.zeros(table.shape[0]) if confidence is None else confidence,
-            width_old=table[:, rep.WIDTH_OLD],
+            width_old=columns[rep.WIDTH_OLD],
             positions_old=table[:, rep.OLD_X : rep.OLD_Y + 1],
             beams=table[:, rep.BEAM_BEGIN : rep.BEAM_END + 1].astype(np.intp),
             transform_ok=transform_ok,
@@ -389,15 +386,19 @@ class Bank:
         reported = confidence >= self.config.th_conf_min
         return array if reported.all() else array.select(reported)
 
-    def _frame_plan(self, new_frames: tuple[str, ...], old_frames: tuple[str, ...]) -> tuple[list[str], int, bool]:
-        """Frames posed at both ends (the sensor's first), the index of the world frame among
-        the posed ones (-1: none), and whether every requested frame is there; cached per frame set."""
+    def _frame_plan(self, new_frames: tuple[str, ...], old_frames: tuple[str, ...]) -> _FramePlan:
+        """Frames posed at both ends (the sensor's first), the index of the world frame among the
+        posed ones (-1: none), whether every requested frame is there, and where the posed frames
+        sit among each end's poses (``None``: all of them, in order); cached per frame set."""
         key = (new_frames, old_frames)
         plan = self._plans.get(key)
         if plan is None:
-            names = [self.sensor_frame] + [f for f in new_frames if f in old_frames]
+            posed = [f for f in new_frames if f in old_frames]
+            names = [self.sensor_frame] + posed
             world = next((names.index(f) - 1 for f in WORLD_FRAMES if f in names), -1)
-            plan = self._plans[key] = (names, world, all(f in names for f in self.frames))
+            new_index = None if tuple(posed) == new_frames else [new_frames.index(f) for f in posed]
+            old_index = None if tuple(posed) == old_frames else [old_frames.index(f) for f in posed]
+            plan = self._plans[key] = (names, world, all(f in names for f in self.frames), new_index, old_index)
         return plan
 
     def _empty(self, stamp: float | None = None) -> MovingObjectArray:

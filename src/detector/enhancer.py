@@ -7,6 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
+from detector.compile import COMPILED, njit
 from detector.objects import MovingObjectArray
 
 
@@ -64,15 +65,10 @@ class ConfidenceEnhancer:
             if other == source or len(cached) == 0 or abs(cached.stamp - array.stamp) > self.th_dt:
                 continue
             theirs = cached.frames[self.frame]
-            positions = theirs.positions
-            if self.extrapolate:
-                positions = positions + theirs.velocities * (array.stamp - cached.stamp)
-            close = _distances(mine.positions, positions) <= self.th_pos
-            close &= _distances(mine.velocities, theirs.velocities) <= self.th_vel
-            found = close.any(axis=1)
-            first = np.argmax(close, axis=1)
-            total += np.where(found, cached.confidence[first], 0.0)
-            matches += found
+            shift = array.stamp - cached.stamp if self.extrapolate else 0.0
+            match = _match_loop if COMPILED else _match_arrays
+            match(mine.positions, mine.velocities, theirs.positions, theirs.velocities, cached.confidence, shift,
+                  self.th_pos, self.th_vel, total, matches)
         if not matches.any():
             return array
         raised = np.minimum(1.0, array.confidence + np.divide(total, matches, out=np.zeros_like(total), where=matches > 0))
@@ -86,6 +82,40 @@ class ConfidenceEnhancer:
     def latest(self, source: str) -> MovingObjectArray | None:
         """The last array cached for ``source`` (as it arrived, before enhancement)."""
         return self._latest.get(source)
+
+
+def _match_arrays(
+    positions: np.ndarray, velocities: np.ndarray, their_positions: np.ndarray, their_velocities: np.ndarray,
+    their_confidence: np.ndarray, shift: float, th_pos: float, th_vel: float, total: np.ndarray, matches: np.ndarray,
+) -> None:
+    """Add to ``total`` the confidence of each object's first match among another source's objects
+    (moved by their velocity for ``shift`` s), and 1 to ``matches`` where there is one."""
+    if shift != 0.0:
+        their_positions = their_positions + their_velocities * shift
+    close = _distances(positions, their_positions) <= th_pos
+    close &= _distances(velocities, their_velocities) <= th_vel
+    found = close.any(axis=1)
+    first = np.argmax(close, axis=1)
+    total += np.where(found, their_confidence[first], 0.0)
+    matches += found
+
+
+@njit
+def _match_loop(
+    positions: np.ndarray, velocities: np.ndarray, their_positions: np.ndarray, their_velocities: np.ndarray,
+    their_confidence: np.ndarray, shift: float, th_pos: float, th_vel: float, total: np.ndarray, matches: np.ndarray,
+) -> None:
+    """:func:`_match_arrays` as one loop over the pairs (what numba compiles)."""
+    for k in range(positions.shape[0]):
+        for j in range(their_positions.shape[0]):
+            x = their_positions[j, 0] + their_velocities[j, 0] * shift if shift != 0.0 else their_positions[j, 0]
+            y = their_positions[j, 1] + their_velocities[j, 1] * shift if shift != 0.0 else their_positions[j, 1]
+            if (math.hypot(positions[k, 0] - x, positions[k, 1] - y) <= th_pos
+                    and math.hypot(velocities[k, 0] - their_velocities[j, 0],
+                                   velocities[k, 1] - their_velocities[j, 1]) <= th_vel):
+                total[k] += their_confidence[j]
+                matches[k] += 1.0
+                break
 
 
 def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -9,7 +9,6 @@ vectorised consumers (a planner, an environment) read ``array.positions`` or
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 from dataclasses import dataclass, field
@@ -246,9 +245,8 @@ class MovingObjectArray(Sequence[MovingObject]):
 
     def _replace(self, **changes: Any) -> MovingObjectArray:
         # A shallow copy with fields set directly: dataclasses.replace re-runs __init__ and is slow here.
-        new = copy.copy(self)
-        for name, value in changes.items():
-            object.__setattr__(new, name, value)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__, **changes)
         return new
 
     # ---------------------------------------------------------- conversion

@@ -116,16 +116,18 @@ def beam_of(bearing: float, angle_min: float, increment: float, n: int, full_cir
 
 
 @njit
-def static_share(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, cos: np.ndarray, sin: np.ndarray,
-                 moved: np.ndarray, has_moved: bool, angle_min: float, increment: float, full_circle: bool,
-                 tolerance: float) -> float:
-    """Share of a run's beams whose ranges a static surface would also give in the oldest scan.
+def mostly_static(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, cos: np.ndarray, sin: np.ndarray,
+                  moved: np.ndarray, has_moved: bool, angle_min: float, increment: float, full_circle: bool,
+                  tolerance: float, fraction: float) -> bool:
+    """Whether at least ``fraction`` of a run's beams have the ranges a static surface would give in the oldest scan.
 
     ``moved`` is the newest sensor pose in the oldest sensor frame; with
     ``has_moved`` the oldest scan is read where it saw the newest beams' points.
+    Stops as soon as the answer is known.
     """
     n = len(new_r)
     c, s = math.cos(moved[2]), math.sin(moved[2])
+    needed = fraction * length
     same = 0
     for k in range(length):
         beam = (begin + k) % n
@@ -140,7 +142,11 @@ def static_share(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, 
             expected, observed = r, old_r[beam]
         if abs(expected - observed) <= tolerance:
             same += 1
-    return same / length
+            if same >= needed:
+                return True
+        elif same + (length - k - 1) < needed:
+            return False
+    return same >= needed
 
 
 @njit
@@ -159,10 +165,10 @@ def closest_beam(ranges: np.ndarray, begin: int, length: int) -> int:
 def report_rows(
     new_table: np.ndarray, old_table: np.ndarray, runs: np.ndarray, old_runs: np.ndarray,
     new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-    new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float,
+    new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float, moved: np.ndarray, has_moved: bool,
     speed_min: float, move_beams: float, prefilter: float, centre: bool, radius_max: float, step: float,
     shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float, static_fraction: float,
-    moved: np.ndarray, has_moved: bool, angle_min: float, increment: float,
+    angle_min: float, increment: float,
 ) -> np.ndarray:
     """Rows (see the module's docstring) of the tracked objects that move.
 
@@ -203,9 +209,8 @@ def report_rows(
         if shadow and (width > 2.0 * radius_max
                        or occluded(new_r, begin, end, edge_max, full_circle)
                        or occluded(old_r, int(old[BEGIN]), int(old[END]), edge_max, full_circle)):
-            share = static_share(new_r, old_r, begin, int(length), cos, sin, moved, has_moved,
-                                 angle_min, increment, full_circle, static_tolerance)
-            if share >= static_fraction:
+            if mostly_static(new_r, old_r, begin, int(length), cos, sin, moved, has_moved,
+                             angle_min, increment, full_circle, static_tolerance, static_fraction):
                 continue
         closest = closest_beam(new_r, begin, int(length))
         kx, ky = new_r[closest] * cos[closest], new_r[closest] * sin[closest]
@@ -231,3 +236,29 @@ def report_rows(
             row[col + 4], row[col + 5] = c * kx - s * ky + x, s * kx + c * ky + y
         count += 1
     return out[:count]
+
+
+@njit
+def tracked_rows(
+    parents: tuple[np.ndarray, ...], new_table: np.ndarray, old_table: np.ndarray, new_r: np.ndarray,
+    old_r: np.ndarray, cos: np.ndarray, sin: np.ndarray, new_poses: np.ndarray, old_poses: np.ndarray, world: int,
+    dt: float, moved: np.ndarray, has_moved: bool, speed_min: float, move_beams: float, prefilter: float,
+    centre: bool, radius_max: float, step: float, shadow: bool, edge_max: float, full_circle: bool,
+    static_tolerance: float, static_fraction: float, angle_min: float, increment: float,
+) -> np.ndarray:
+    """:func:`report_rows` of the newest scan's runs that ``parents`` trace back to the oldest scan, in one call.
+
+    ``parents``: per link, newest first, each run's parent run in the older
+    scan, with a last entry -1 that a run without parent (-1) indexes.
+    """
+    count = new_table.shape[0]
+    old_runs = np.arange(count)
+    for parent in parents:
+        for k in range(count):
+            old_runs[k] = parent[old_runs[k]]
+    runs = np.flatnonzero(old_runs >= 0)
+    return report_rows(
+        new_table, old_table, runs, old_runs[runs], new_r, old_r, cos, sin, new_poses, old_poses, world, dt,
+        moved, has_moved, speed_min, move_beams, prefilter, centre, radius_max, step, shadow, edge_max,
+        full_circle, static_tolerance, static_fraction, angle_min, increment,
+    )

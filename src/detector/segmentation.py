@@ -26,7 +26,7 @@ class ScanGeometry:
     angle_increment: float
     n_points: int
 
-    @property
+    @functools.cached_property
     def sees_360(self) -> bool:
         """True when the beams cover the full circle, so runs may wrap from the last beam to the first."""
         step = abs(self.angle_increment)

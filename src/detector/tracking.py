@@ -17,7 +17,7 @@ import numpy as np
 
 from detector.compile import COMPILED, njit
 from detector.reporting import beam_of
-from detector.segmentation import ScanGeometry, Segments
+from detector.segmentation import ScanGeometry, Segments, _segment_loop, segment
 
 NO_PARENT = -1
 
@@ -128,3 +128,70 @@ def _compensated_loop(
         seeds[k] = beam_of(math.atan2(py, px), angle_min, increment, n, full_circle)
         expected[k] = math.hypot(px, py)
     return seeds, expected
+
+
+def segment_and_link(
+    ranges: np.ndarray,
+    geometry: ScanGeometry,
+    unit: np.ndarray,
+    previous: Segments | None,
+    relative_pose: tuple[float, float, float] | None,
+    *,
+    dist_min: float,
+    dist_max: float,
+    edge_max: float,
+    pts_min: int,
+    width_max: int,
+    dist_delta_max: float,
+) -> tuple[Segments, np.ndarray]:
+    """Segment a new scan and link its runs to the ``previous`` scan's (see :func:`link_to_previous`).
+
+    ``relative_pose``: the new sensor pose in the previous sensor frame, to seed
+    the previous scan where it saw the runs (``None``: at the runs' own beams).
+    Compiled, it is one call; plain, the steps one by one.
+    """
+    if not COMPILED:
+        segments = segment(ranges, geometry, unit, dist_min=dist_min, dist_max=dist_max, edge_max=edge_max)
+        if previous is None:
+            return segments, np.full(segments.count + 1, NO_PARENT)
+        seeds = expected = None
+        if relative_pose is not None:
+            seeds, expected = compensated_seeds(segments, relative_pose, geometry, unit)
+        parent = link_to_previous(segments, previous, pts_min=pts_min, width_max=width_max,
+                                  dist_delta_max=dist_delta_max, seeds=seeds, expected_range=expected)
+        return segments, parent
+    old = previous if previous is not None else _NO_RUNS
+    g = geometry
+    valid, labels, table, length, mean, mid, parent = _segment_and_link_loop(
+        ranges, unit[1], unit[2], dist_min, dist_max, edge_max, g.sees_360, previous is not None,
+        old.labels, old.length, old.mean, np.array(relative_pose or (0.0, 0.0, 0.0)), relative_pose is not None,
+        g.angle_min, g.angle_increment, pts_min, width_max, dist_delta_max,
+    )
+    return Segments(ranges, valid, labels, length=length, mean=mean, mid=mid, table=table), parent
+
+
+@njit
+def _segment_and_link_loop(
+    ranges: np.ndarray, cos: np.ndarray, sin: np.ndarray, dist_min: float, dist_max: float, edge_max: float,
+    wraps: bool, has_previous: bool, old_labels: np.ndarray, old_length: np.ndarray, old_mean: np.ndarray,
+    pose: np.ndarray, has_moved: bool, angle_min: float, increment: float, pts_min: int, width_max: int,
+    dist_delta_max: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`segment_and_link` in one compiled call: the segmentation's arrays and the parents."""
+    valid, labels, table, length, mean, mid = _segment_loop(ranges, cos, sin, dist_min, dist_max, edge_max, wraps)
+    count = table.shape[0]
+    if not has_previous:
+        return valid, labels, table, length, mean, mid, np.full(count + 1, NO_PARENT, dtype=np.intp)
+    if has_moved:
+        seeds, expected = _compensated_loop(mid[:count], mean[:count], cos, sin, pose, angle_min, increment,
+                                            ranges.shape[0], wraps)
+    else:
+        seeds, expected = mid[:count], mean[:count]
+    parent = _link_loop(seeds, expected, length, old_labels, old_length, old_mean, pts_min, width_max, dist_delta_max)
+    return valid, labels, table, length, mean, mid, parent
+
+
+_NO_RUNS = Segments(
+    np.zeros(0), np.zeros(0, dtype=bool), np.zeros(0, dtype=np.intp),
+    length=np.zeros(1, dtype=np.intp), mean=np.zeros(1), mid=np.zeros(1, dtype=np.intp), table=np.zeros((0, 9)),
+)

@@ -20,6 +20,7 @@ import numpy as np
 from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose
 from mof_env.maps import StaticMap
+from mof_env.noise import NormalDraws
 from mof_env.obstacles import DynamicShapes
 from mof_env.raycasting import RayCaster
 from mof_env.validation import check_bool, check_choice, check_int, check_mount, check_number
@@ -83,7 +84,7 @@ class CameraConfig:
 
 @dataclass(frozen=True)
 class Cloud:
-    """One depth frame as an (N, 3) point cloud in the camera frame named by ``frame``."""
+    """One depth frame as an (N, 3) float32 point cloud (as depth cameras publish) in the camera frame named by ``frame``."""
 
     stamp: float
     points: np.ndarray
@@ -109,6 +110,7 @@ class DepthCamera:
             floor = np.where(z < 0, -config.mount[2] / z, np.inf) if config.include_floor else np.full_like(z, np.inf)
         self.floor_depth = np.broadcast_to(floor, (config.height, config.width))
         self._no_noise = np.zeros(0)
+        self.normals = NormalDraws()
 
     def capture(self, stamp: float, pose: Pose, shapes: DynamicShapes, rng: np.random.Generator) -> Cloud:
         """The cloud seen at ``stamp`` from the camera's planar pose ``pose`` (map frame)."""
@@ -120,8 +122,7 @@ class DepthCamera:
             static, dynamic, ids, self.cos_bearing, self.z_slope, self.heights, c.mount[2], c.wall_height,
             self.floor_depth, self.depth_min, self.depth_max,
         )
-        # The draws of rng.normal(0, 1, n), without its per-call broadcasting of loc and scale.
-        noise = rng.standard_normal(x.shape[0]) if c.noise_std > 0 else self._no_noise
+        noise = self.normals.take(rng, x.shape[0]) if c.noise_std > 0 else self._no_noise
         cloud = points(x, noise, c.noise_std, rows, cols, self.y_slope, self.z_slope, c.frame == "optical")
         return Cloud(stamp, cloud, c.frame, pose)
 
@@ -194,7 +195,7 @@ def cloud_points_arrays(
     x: np.ndarray, noise: np.ndarray, noise_std: float, rows: np.ndarray, cols: np.ndarray,
     y_slope: np.ndarray, z_slope: np.ndarray, optical: bool,
 ) -> np.ndarray:
-    """(N, 3) points of pixels at depths ``x`` (m), in the optical or the body frame.
+    """(N, 3) float32 points of pixels at depths ``x`` (m), in the optical or the body frame.
 
     ``noise``: one standard normal draw per pixel, scaled by ``noise_std``
     times the squared depth; empty for no noise.
@@ -203,7 +204,7 @@ def cloud_points_arrays(
         x = x + noise * (noise_std * x * x)
     y = x * y_slope[cols]
     zz = x * z_slope[rows]
-    return np.column_stack((-y, -zz, x) if optical else (x, y, zz))
+    return np.column_stack((-y, -zz, x) if optical else (x, y, zz)).astype(np.float32)
 
 
 @njit
@@ -213,7 +214,7 @@ def cloud_points_loop(
 ) -> np.ndarray:
     """:func:`cloud_points_arrays` as one pass over the pixels (what numba compiles)."""
     n = x.shape[0]
-    points = np.empty((n, 3))
+    points = np.empty((n, 3), np.float32)
     for k in range(n):
         depth = x[k] + noise[k] * (noise_std * x[k] * x[k]) if noise.shape[0] else x[k]
         y = depth * y_slope[cols[k]]
