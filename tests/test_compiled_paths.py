@@ -124,3 +124,60 @@ def test_compensated_seeds_loop_matches_the_array_version(dx, dy, dyaw, full):
     beams, inside = geometry.beam_of(np.arctan2(py, px))
     assert np.array_equal(seeds, np.where(inside, beams, -1))
     assert np.allclose(expected, np.hypot(px, py))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_segment_and_link_in_one_call_matches_the_steps(seed, moved):
+    rng = np.random.default_rng(seed)
+    n = 120
+    geometry = ScanGeometry(-math.pi, 2 * math.pi / n, n)
+    unit = unit_of(geometry)
+    limits = dict(dist_min=0.01, dist_max=8.0, edge_max=0.2)
+    base = np.repeat(rng.uniform(0.5, 7.5, 20), 6)
+    old = segmentation.segment(base, geometry, unit, **limits)
+    ranges = np.roll(base + rng.normal(0, 0.05, n), int(rng.integers(0, 4)))
+    pose = (float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.02, 0.02))) if moved else None
+    links = dict(pts_min=3, width_max=3, dist_delta_max=0.4)
+    segments, parent = tracking.segment_and_link(ranges, geometry, unit, old, pose, **limits, **links)
+    expected = segmentation.segment(ranges, geometry, unit, **limits)
+    seeds = expected_range = None
+    if moved:
+        seeds, expected_range = tracking.compensated_seeds(expected, pose, geometry, unit)
+    expected_parent = tracking.link_to_previous(expected, old, seeds=seeds, expected_range=expected_range, **links)
+    for name in ("valid", "labels", "length", "mid", "table"):
+        assert np.array_equal(getattr(segments, name), getattr(expected, name)), name
+    assert np.array_equal(segments.mean, expected.mean, equal_nan=True)
+    assert np.array_equal(parent, expected_parent) and (parent[:-1] >= 0).any()
+    first, first_parent = tracking.segment_and_link(ranges, geometry, unit, None, None, **limits, **links)
+    assert np.array_equal(first.table, expected.table) and np.all(first_parent == -1)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 8), st.integers(1, 8), st.floats(-0.1, 0.1))  # the enhancer skips empty arrays
+def test_enhancer_match_loop_matches_the_array_version(seed, k, j, shift):
+    from detector import enhancer
+
+    rng = np.random.default_rng(seed)
+    mine_p, theirs_p = rng.uniform(0, 0.5, (k, 2)), rng.uniform(0, 0.5, (j, 2))
+    mine_v, theirs_v = rng.uniform(-0.2, 0.2, (k, 2)), rng.uniform(-0.2, 0.2, (j, 2))
+    confidence = rng.uniform(0, 1, j)
+    out = []
+    for match in (enhancer._match_loop, enhancer._match_arrays):
+        total, matches = np.zeros(k), np.zeros(k)
+        match(mine_p, mine_v, theirs_p, theirs_v, confidence, shift, 0.1, 0.1, total, matches)
+        out.append((total, matches))
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 30))
+def test_detection_merge_loop_matches_the_array_version(seed, n):
+    from mof_env import perception
+
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-2, 2, (n, 2))
+    confidence = rng.choice([0.2, 0.5, 0.9, 1.0], n)  # ties: both keep the first of equals
+    loop = perception._merge_loop(positions, confidence, 0.6)
+    arrays = perception._merge_arrays(positions, confidence, 0.6)
+    assert np.array_equal(loop, arrays) and loop.dtype == arrays.dtype

@@ -44,16 +44,21 @@ def kept_points(
 
 
 @njit
-def binned_ranges(where: np.ndarray, r2: np.ndarray, n: int, circular: bool, depth: float, growth: float) -> np.ndarray:
-    """Range per bin (float64, inf where empty) of points at ``where`` bins from bin 0's low edge.
+def binned_ranges(
+    angle: np.ndarray, offset: np.float32, scale: np.float32, r2: np.ndarray, n: int, circular: bool, depth: float,
+    growth: float,
+) -> np.ndarray:
+    """Range per bin (float64, inf where empty) of points at bearings ``angle`` (float32 rad).
+
+    A point lies ``(angle + offset) * scale`` bins from bin 0's low edge.
 
     ``depth`` 0: the closest range; else the mean range of the points within
     ``depth + growth * closest**2`` of the closest (float32 limits, float64 sums).
     """
     closest2 = np.full(n, np.inf, np.float32)
-    index = np.empty(where.shape[0], np.int32)
-    for i in range(where.shape[0]):
-        w = where[i]
+    index = np.empty(angle.shape[0], np.int32)
+    for i in range(angle.shape[0]):
+        w = (angle[i] + offset) * scale
         if circular:
             b = int(math.floor(w)) % n
         elif 0.0 <= w < n:
@@ -74,7 +79,7 @@ def binned_ranges(where: np.ndarray, r2: np.ndarray, n: int, circular: bool, dep
         c = closest2[b]
         limit[b] = np.square(np.sqrt(c) + (np.float32(depth) + np.float32(growth) * c)) if c < np.inf else -1.0
     total, count = np.zeros(n), np.zeros(n)
-    for i in range(where.shape[0]):
+    for i in range(angle.shape[0]):
         b = index[i]
         if b >= 0 and r2[i] <= limit[b]:
             total[b] += math.sqrt(np.float64(r2[i]))

@@ -6,7 +6,7 @@ A pose is the sensor's (x, y, yaw) in a frame (m, m, rad) at one scan's stamp.
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 Pose2D = tuple[float, float, float]
 WORLD_FRAMES = ("map", "odom")

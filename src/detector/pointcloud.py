@@ -170,9 +170,9 @@ class CloudProjection:
         # Run as plain Python (without numba) the kernels warn on casting huge inputs to float32.
         with np.errstate(invalid="ignore", over="ignore"):
             x, y, r2 = cloud_kernels.kept_points(xyz, *columns, self.optical, kind(low), kind(high), *self._r2_limits())
-        where = self._bin_position(np.arctan2(y, x))
+        offset, scale = self._bin_scale()
         return cloud_kernels.binned_ranges(
-            where, r2, self.n_bins, self.sees_360, self.surface_depth, self.surface_growth,
+            np.arctan2(y, x), offset, scale, r2, self.n_bins, self.sees_360, self.surface_depth, self.surface_growth,
         )
 
     def _add_chunk(self, xyz: np.ndarray, table: np.ndarray) -> list[_Runs]:
@@ -249,7 +249,12 @@ class CloudProjection:
 
     def _bin_position(self, angle: np.ndarray) -> np.ndarray:
         """Angle (rad) -> position in bins from the low edge of bin 0."""
-        return (angle + _F32(0.5 * self.fov)) * _F32(1.0 / self.angle_increment)
+        offset, scale = self._bin_scale()
+        return (angle + offset) * scale
+
+    def _bin_scale(self) -> tuple[np.float32, np.float32]:
+        """Offset and scale (float32) of :meth:`_bin_position`: bins = (angle + offset) * scale."""
+        return _F32(0.5 * self.fov), _F32(1.0 / self.angle_increment)
 
     def _add_points(self, x: np.ndarray, y: np.ndarray, r2: np.ndarray, table: np.ndarray) -> list[_Runs]:
         where = self._bin_position(np.arctan2(y, x))

@@ -9,6 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from detector import Bank, BankConfig, ConfidenceEnhancer, MovingObjectArray, bank_size_for_rate
+from detector.compile import COMPILED, njit
 from detector.pointcloud import DEPTH_CAMERA_SURFACE, CloudProjection
 from mof_env.camera import CameraConfig, Cloud
 from mof_env.geometry import Pose, compose
@@ -172,7 +173,8 @@ class Perception:
         stamps = np.repeat(np.array([a.stamp for _, a in arrays], dtype=float), [len(a) for _, a in arrays])
         sources = tuple(name for name, a in arrays for _ in range(len(a)))
         if len(arrays) > 1:
-            keep = _merge(positions, confidence, self.config.merge_distance)
+            merge = _merge_loop if COMPILED else _merge_arrays
+            keep = merge(positions, confidence, self.config.merge_distance)
             positions, velocities, confidence = positions[keep], velocities[keep], confidence[keep]
             width, stamps, sources = width[keep], stamps[keep], tuple(sources[i] for i in keep)
         positions = positions + velocities * (time - stamps)[:, None]
@@ -189,7 +191,7 @@ def _extrapolated(name: str, array: MovingObjectArray, time: float) -> Detection
     )
 
 
-def _merge(positions: np.ndarray, confidence: np.ndarray, distance: float) -> np.ndarray:
+def _merge_arrays(positions: np.ndarray, confidence: np.ndarray, distance: float) -> np.ndarray:
     """Indices to keep: most confident first, dropping any within ``distance`` of one kept."""
     order = np.argsort(-confidence, kind="stable")
     delta = positions[:, None, :] - positions[None, :, :]
@@ -203,6 +205,23 @@ def _merge(positions: np.ndarray, confidence: np.ndarray, distance: float) -> np
         else:
             kept.append(i)
     return np.array(kept, dtype=np.intp)
+
+
+@njit
+def _merge_loop(positions: np.ndarray, confidence: np.ndarray, distance: float) -> np.ndarray:
+    """:func:`_merge_arrays` as loops (what numba compiles)."""
+    order = np.argsort(-confidence, kind="mergesort")  # stable, as the array path's sort
+    kept = np.empty(order.shape[0], dtype=np.intp)
+    count = 0
+    for i in order:
+        for j in range(count):
+            k = kept[j]
+            if not math.hypot(positions[i, 0] - positions[k, 0], positions[i, 1] - positions[k, 1]) > distance:
+                break
+        else:
+            kept[count] = i
+            count += 1
+    return kept[:count]
 
 
 __all__ = ["DetectorConfig", "Detections", "Perception", "bank_config"]
