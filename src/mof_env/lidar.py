@@ -10,7 +10,6 @@ import numpy as np
 from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose
 from mof_env.maps import StaticMap
-from mof_env.noise import NormalDraws
 from mof_env.obstacles import DynamicShapes
 from mof_env.raycasting import RayCaster
 from mof_env.records import ArrayRecord
@@ -86,13 +85,13 @@ class Lidar:
         self.caster = RayCaster(static_map, config.angles, config.range_max)
         self._angle_increment = config.angle_increment
         self._no_noise, self._no_dropouts = np.zeros(0), np.zeros(0, dtype=bool)
-        self.normals = NormalDraws()
 
     def scan(self, stamp: float, pose: Pose, shapes: DynamicShapes, rng: np.random.Generator) -> Scan:
         """A scan taken at ``stamp`` from the sensor pose ``pose`` (map frame)."""
         c = self.config
         static, dynamic, _ = self.caster.cast(pose, shapes)
-        noise = self.normals.take(rng, c.n_beams) if c.noise_std > 0 else self._no_noise
+        # The draws of rng.normal(0, noise_std, n), then of the dropouts, in this order.
+        noise = rng.standard_normal(c.n_beams) if c.noise_std > 0 else self._no_noise
         dropped = rng.random(c.n_beams) < c.dropout if c.dropout > 0 else self._no_dropouts
         finish = finish_ranges_loop if COMPILED else finish_ranges_arrays
         ranges = finish(static, dynamic, noise, c.noise_std, dropped, c.range_min, c.range_max)

@@ -1,4 +1,4 @@
-"""Sensor noise: standard normal draws from the episode's generator, in batches."""
+"""Depth-camera noise: standard normal draws from the episode's generator, in batches."""
 
 from __future__ import annotations
 
