@@ -16,7 +16,7 @@ from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
-from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows, tracked_rows
+from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows, scored_rows, tracked_rows
 from detector.segmentation import ScanGeometry, Segments
 from detector.tracking import NO_PARENT, follow, segment_and_link
 
@@ -130,6 +130,7 @@ class Bank:
         )
         self._batch = getattr(self.confidence, "batch", None)
         self._trusted = isinstance(self.confidence, _OWN_CONFIDENCES)  # their results need no checking
+        self._paper = type(self.confidence) is PaperConfidence
 
     @classmethod
     def for_cloud(cls, config: BankConfig | None, projection: CloudProjection, **kwargs: Any) -> Bank:
@@ -313,10 +314,17 @@ class Bank:
         new_poses, old_poses = newest.pose_rows(new_index), oldest.pose_rows(old_index)
         motion = (np.array(moved or _STILL_POSE), moved is not None)
         if COMPILED:
-            table = tracked_rows(
+            data = (
                 tuple(parents), new_seg.table, old_seg.table, new_seg.ranges, old_seg.ranges, self._unit[1],
                 self._unit[2], new_poses, old_poses, world, dt, *motion, *self._thresholds,
             )
+            if self._paper:  # rows, Eq. 1 and the threshold in one compiled call
+                terms = PaperConfidence.terms(cfg, dt, transform_ok)
+                table, confidence = scored_rows(*terms, cfg.th_conf_min, *data)
+                if not len(table):
+                    return self._empty()
+                return self._array(table, names, newest.stamp, oldest.stamp, transform_ok, confidence)
+            table = tracked_rows(*data)
         else:
             old_runs = follow(parents, np.arange(new_seg.count))
             runs = (old_runs != NO_PARENT).nonzero()[0]

@@ -62,13 +62,17 @@ class PaperConfidence:
         transform_ok: bool,
         config: BankConfig,
     ) -> np.ndarray:
+        return eq1(width, width_old, distance, *PaperConfidence.terms(config, dt, transform_ok))
+
+    @staticmethod
+    def terms(config: BankConfig, dt: float, transform_ok: bool) -> tuple[float, float, float]:
+        """The value before the width change, alpha and the width slack of :func:`eq1` for one report."""
         dt_term = (-10.0 / 3.0) * (dt - 0.2) * (dt - 0.8)
-        value = (0.5 if transform_ok else 0.0) + dt_term + config.base_confidence
-        return _eq1(width, width_old, distance, value, config.alpha, config.width_slack)
+        return (0.5 if transform_ok else 0.0) + dt_term + config.base_confidence, config.alpha, config.width_slack
 
 
 @njit
-def _eq1(
+def eq1(
     width: np.ndarray, width_old: np.ndarray, distance: np.ndarray, value: float, alpha: float, slack: float
 ) -> np.ndarray:
     """``clamp01(alpha * (value - 5 * width change))``, the change less ``slack * distance``, per object."""

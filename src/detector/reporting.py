@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from detector.compile import njit
+from detector.confidence import eq1
 
 # Columns of a segmentation table row (see detector.segmentation.ROW).
 BEGIN, END, LENGTH, MEAN, MID, SUM_X, SUM_Y, RANGE_BEGIN, RANGE_END = range(9)
@@ -262,3 +263,23 @@ def tracked_rows(
         moved, has_moved, speed_min, move_beams, prefilter, centre, radius_max, step, shadow, edge_max,
         full_circle, static_tolerance, static_fraction, angle_min, increment,
     )
+
+
+@njit
+def scored_rows(
+    value: float, alpha: float, slack: float, conf_min: float, parents: tuple[np.ndarray, ...],
+    new_table: np.ndarray, old_table: np.ndarray, new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray,
+    sin: np.ndarray, new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float, moved: np.ndarray,
+    has_moved: bool, speed_min: float, move_beams: float, prefilter: float, centre: bool, radius_max: float,
+    step: float, shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float,
+    static_fraction: float, angle_min: float, increment: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of :func:`tracked_rows` whose Eq. 1 confidence (:func:`eq1`) reaches ``conf_min``, and those confidences."""
+    table = tracked_rows(
+        parents, new_table, old_table, new_r, old_r, cos, sin, new_poses, old_poses, world, dt, moved, has_moved,
+        speed_min, move_beams, prefilter, centre, radius_max, step, shadow, edge_max, full_circle,
+        static_tolerance, static_fraction, angle_min, increment,
+    )
+    confidence = eq1(table[:, WIDTH], table[:, WIDTH_OLD], table[:, DISTANCE], value, alpha, slack)
+    keep = np.flatnonzero(confidence >= conf_min)
+    return table[keep], confidence[keep]
