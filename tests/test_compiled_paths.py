@@ -181,3 +181,17 @@ def test_detection_merge_loop_matches_the_array_version(seed, n):
     loop = perception._merge_loop(positions, confidence, 0.6)
     arrays = perception._merge_arrays(positions, confidence, 0.6)
     assert np.array_equal(loop, arrays) and loop.dtype == arrays.dtype
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 12), st.floats(0.0, 0.2))
+def test_detection_extrapolation_loop_matches_the_array_version(seed, n, lag):
+    from mof_env import perception
+
+    rng = np.random.default_rng(seed)
+    table = rng.uniform(-3, 3, (n, 6))  # positions and velocities as strided views of one table, as banks give them
+    args = (table[:, 0:2], table[:, 2:4], rng.uniform(0, 1, n), rng.uniform(0.1, 1, n), 4.0, 4.0 + lag)
+    loop, arrays = perception._extrapolated_loop(*args), perception._extrapolated_arrays(*args)
+    for a, b in zip(loop, arrays, strict=True):
+        assert np.array_equal(a, b) and a.dtype == b.dtype and a.shape == b.shape
+    assert not np.shares_memory(loop[1], table)

@@ -172,23 +172,45 @@ class Perception:
         width = np.concatenate([a.seen_width for _, a in arrays])
         stamps = np.repeat(np.array([a.stamp for _, a in arrays], dtype=float), [len(a) for _, a in arrays])
         sources = tuple(name for name, a in arrays for _ in range(len(a)))
-        if len(arrays) > 1:
-            merge = _merge_loop if COMPILED else _merge_arrays
-            keep = merge(positions, confidence, self.config.merge_distance)
-            positions, velocities, confidence = positions[keep], velocities[keep], confidence[keep]
-            width, stamps, sources = width[keep], stamps[keep], tuple(sources[i] for i in keep)
+        merge = _merge_loop if COMPILED else _merge_arrays
+        keep = merge(positions, confidence, self.config.merge_distance)
+        positions, velocities, confidence = positions[keep], velocities[keep], confidence[keep]
+        width, stamps, sources = width[keep], stamps[keep], tuple(sources[i] for i in keep)
         positions = positions + velocities * (time - stamps)[:, None]
         return Detections(time, positions, velocities, confidence, width, stamps, sources)
 
 
 def _extrapolated(name: str, array: MovingObjectArray, time: float) -> Detections:
     """One sensor's objects in ``map`` extrapolated to ``time`` (fresh arrays, as the merging path gives)."""
-    frame, n = array.frame("map"), len(array)
-    positions = frame.positions + frame.velocities * (time - array.stamp)
-    return Detections(
-        time, positions, frame.velocities.copy(), array.confidence.copy(), array.seen_width.copy(),
-        np.full(n, array.stamp), (name,) * n,
-    )
+    frame = array.frame("map")
+    extrapolate = _extrapolated_loop if COMPILED else _extrapolated_arrays
+    columns = extrapolate(frame.positions, frame.velocities, array.confidence, array.seen_width, array.stamp, time)
+    return Detections(time, *columns, (name,) * len(array))
+
+
+def _extrapolated_arrays(
+    positions: np.ndarray, velocities: np.ndarray, confidence: np.ndarray, width: np.ndarray, stamp: float,
+    time: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Positions moved on from ``stamp`` to ``time``, and copies of the velocities, confidences, widths and stamps."""
+    moved = positions + velocities * (time - stamp)
+    return moved, velocities.copy(), confidence.copy(), width.copy(), np.full(confidence.shape[0], stamp)
+
+
+@njit
+def _extrapolated_loop(
+    positions: np.ndarray, velocities: np.ndarray, confidence: np.ndarray, width: np.ndarray, stamp: float,
+    time: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_extrapolated_arrays` as one loop over the objects (what numba compiles)."""
+    n = confidence.shape[0]
+    moved, speed = np.empty((n, 2)), np.empty((n, 2))
+    dt = time - stamp
+    for k in range(n):
+        for axis in range(2):
+            speed[k, axis] = velocities[k, axis]
+            moved[k, axis] = positions[k, axis] + velocities[k, axis] * dt
+    return moved, speed, confidence.copy(), width.copy(), np.full(n, stamp)
 
 
 def _merge_arrays(positions: np.ndarray, confidence: np.ndarray, distance: float) -> np.ndarray:
