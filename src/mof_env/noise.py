@@ -10,10 +10,11 @@ from detector.compile import njit
 class NormalDraws:
     """Standard normal draws from a generator, taken in batches of ``batch`` and handed out in order.
 
-    A frame's few thousand draws then cost what the draws cost, without a
-    generator call per frame (numba's takes a fixed ~40 us to start). What a
-    frame gets depends only on the generator's state, so a seeded episode is
-    reproducible; a different generator starts a new batch.
+    A compiled call of the sampler draws at a third of numpy's time per draw
+    but costs tens of microseconds to start; in batches that start-up is paid
+    once per dozen camera frames. What a frame gets depends only on the
+    generator's state, so a seeded episode is reproducible; a different
+    generator starts a new batch.
     """
 
     def __init__(self, batch: int = 65536) -> None:
