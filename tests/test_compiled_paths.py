@@ -195,3 +195,73 @@ def test_detection_extrapolation_loop_matches_the_array_version(seed, n, lag):
     for a, b in zip(loop, arrays, strict=True):
         assert np.array_equal(a, b) and a.dtype == b.dtype and a.shape == b.shape
     assert not np.shares_memory(loop[1], table)
+
+
+def _plain_kernel(kernel):
+    return getattr(kernel, "py_func", kernel)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.sampled_from([1, 2, 7, 25, 50, 100, 137]),
+    st.one_of(st.sampled_from([0.07, 0.14, 0.28, 0.55, 0.56, 0.6, 0.81, 1.0]), st.floats(0.01, 1.0)),
+    st.integers(0, 2**32 - 1),
+)
+def test_mostly_static_decides_as_the_share_of_static_beams(length, fraction, seed):
+    from detector import reporting
+
+    rng = np.random.default_rng(seed)
+    n = 180
+    new_r = rng.uniform(1.0, 5.0, n)
+    changed = rng.random(n) < rng.uniform(0.0, 1.0)
+    old_r = np.where(changed, new_r + 0.5, new_r)
+    begin = int(rng.integers(0, n))
+    beams = (begin + np.arange(length)) % n
+    share = int((np.abs(new_r[beams] - old_r[beams]) <= 0.1).sum()) / length
+    unit = np.zeros(n)
+    args = (new_r, old_r, begin, length, unit, unit, np.zeros(3), False, -math.pi, 2 * math.pi / n, True, 0.1, fraction)
+    for kernel in (reporting.mostly_static, _plain_kernel(reporting.mostly_static)):
+        assert kernel(*args) == (share >= fraction)
+
+
+def test_scored_rows_are_the_rows_scored_by_eq1_and_kept_above_the_threshold():
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from scenes import driving_scene
+
+    from detector import Bank, BankConfig, reporting
+    from detector.confidence import PaperConfidence, eq1
+    from detector.tracking import follow
+
+    n = 360
+    step = 2 * math.pi / n
+    angles = -math.pi + step * np.arange(n)
+    bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0)
+    compared = kept_out = 0
+    for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=30):
+        bank.add_scan(t, r, poses={"odom": pose, "map": pose})
+        if not bank.ready:
+            continue
+        slots = bank._slots
+        newest, oldest = slots[-1], slots[0]
+        parents = [slots[i].parent for i in range(len(slots) - 1, 0, -1)]
+        old_runs = follow(parents, np.arange(newest.segments.count))
+        runs = np.flatnonzero(old_runs >= 0)
+        moved = Bank._motion(oldest.poses, newest.poses)
+        world = bank._frame_plan(tuple(newest.poses), tuple(oldest.poses))[1]
+        data = (
+            newest.segments.table, oldest.segments.table, runs, old_runs[runs], newest.segments.ranges,
+            oldest.segments.ranges, bank._unit[1], bank._unit[2], newest.rows, oldest.rows, world, t - oldest.stamp,
+            np.array(moved or (0.0, 0.0, 0.0)), moved is not None, *bank._thresholds,
+        )
+        cfg = bank.config
+        terms = PaperConfidence.terms(cfg, t - oldest.stamp, True)
+        table = reporting.report_rows(*data)
+        confidence = eq1(table[:, reporting.WIDTH], table[:, reporting.WIDTH_OLD], table[:, reporting.DISTANCE], *terms)
+        keep = confidence >= cfg.th_conf_min
+        rows, scores = reporting.scored_rows(*terms, cfg.th_conf_min, *data)
+        assert np.array_equal(rows, table[keep]) and np.array_equal(scores, confidence[keep])
+        compared += len(table)
+        kept_out += int((~keep).sum())
+    assert compared > 20 and kept_out > 0

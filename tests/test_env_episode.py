@@ -115,6 +115,16 @@ def test_same_seed_same_episode_bit_for_bit():
     assert not data_equivalence(a, c)
 
 
+def test_the_camera_leaves_the_lidar_and_odometry_noise_as_they_are():
+    config = {"odometry": {"translation_noise": 0.02}, "lidar": {"dropout": 0.05}, "terminate_on_collision": False}
+    without, with_camera = _rollout(5, **config), _rollout(5, camera={"enabled": True}, **config)
+    scans = [(a[-1]["scan"].ranges, b[-1]["scan"].ranges) for a, b in zip(without, with_camera, strict=True)]
+    odometry = [(a[-1]["robot_pose_odom"], b[-1]["robot_pose_odom"]) for a, b in zip(without, with_camera, strict=True)]
+    assert all(np.array_equal(a, b) for a, b in scans) and len(scans) > 20
+    assert all(np.array_equal(a, b) for a, b in odometry)
+    assert np.isfinite(scans[-1][0]).sum() > 100  # the scans see the room
+
+
 def test_same_seed_same_crowd_episode():
     a, b = _rollout(3, env_id="mof_env/CrowdNavCircle-v0"), _rollout(3, env_id="mof_env/CrowdNavCircle-v0")
     assert data_equivalence(a, b, exact=True)

@@ -15,7 +15,7 @@ from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
-from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows, scored_rows, tracked_rows
+from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows, scored_rows
 from detector.segmentation import ScanGeometry, Segments
 from detector.tracking import NO_PARENT, follow, segment_and_link
 
@@ -30,7 +30,7 @@ _STILL = 1e-6  # below this relative motion (m, rad) the sensor is taken as not 
 _PREFILTER = {"surface": 1.0, "centre": 0.5}
 _STILL_POSE = (0.0, 0.0, 0.0)
 _NO_POSES = np.empty((0, 4))
-_OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)
+_OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)  # their results need no checking
 _FramePlan = tuple[list[str], int, bool, "list[int] | None", "list[int] | None"]
 
 
@@ -47,6 +47,7 @@ class _Slot:
 
     @classmethod
     def make(cls, stamp: float, segments: Segments, poses: dict[str, Pose2D], parent: np.ndarray) -> _Slot:
+        """The slot of a scan, with its pose rows."""
         rows = np.array([(x, y, math.cos(yaw), math.sin(yaw)) for x, y, yaw in poses.values()]) if poses else _NO_POSES
         return cls(stamp, segments, poses, parent, rows)
 
@@ -127,9 +128,6 @@ class Bank:
             cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
             cfg.static_tolerance, cfg.static_fraction, g.angle_min, g.angle_increment,
         )
-        self._batch = getattr(self.confidence, "batch", None)
-        self._trusted = isinstance(self.confidence, _OWN_CONFIDENCES)  # their results need no checking
-        self._paper = type(self.confidence) is PaperConfidence
 
     @classmethod
     def for_cloud(cls, config: BankConfig | None, projection: CloudProjection, **kwargs: Any) -> Bank:
@@ -306,7 +304,11 @@ class Bank:
         newest, oldest = slots[-1], slots[0]
         new_seg, old_seg = newest.segments, oldest.segments
         parents = [slots[i].parent for i in range(len(slots) - 1, 0, -1)]
-        cfg = self.config
+        old_runs = follow(parents, np.arange(new_seg.count))
+        runs = (old_runs != NO_PARENT).nonzero()[0]
+        if runs.size == 0:
+            return self._empty()
+        cfg, confidence_fn = self.config, self.confidence
         dt = newest.stamp - oldest.stamp
         names, world, transform_ok, new_index, old_index = self._frame_plan(tuple(newest.poses), tuple(oldest.poses))
         moved = self._motion(oldest.poses, newest.poses) if cfg.shadow_suppression else None
@@ -314,19 +316,17 @@ class Bank:
         motion = (np.array(moved or _STILL_POSE), moved is not None)
         if COMPILED:
             data = (
-                tuple(parents), new_seg.table, old_seg.table, new_seg.ranges, old_seg.ranges, self._unit[1],
+                new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges, self._unit[1],
                 self._unit[2], new_poses, old_poses, world, dt, *motion, *self._thresholds,
             )
-            if self._paper:  # rows, Eq. 1 and the threshold in one compiled call
+            if type(confidence_fn) is PaperConfidence:  # rows, Eq. 1 and the threshold in one compiled call
                 terms = PaperConfidence.terms(cfg, dt, transform_ok)
                 table, confidence = scored_rows(*terms, cfg.th_conf_min, *data)
                 if not len(table):
                     return self._empty()
                 return self._array(table, names, newest.stamp, oldest.stamp, transform_ok, confidence)
-            table = tracked_rows(*data)
+            table = report_rows(*data)
         else:
-            old_runs = follow(parents, np.arange(new_seg.count))
-            runs = (old_runs != NO_PARENT).nonzero()[0]
             # Plain Python reads list items several times faster than array items.
             (new_table, new_r), (old_table, old_r) = new_seg.lists, old_seg.lists
             table = report_rows(
@@ -335,11 +335,12 @@ class Bank:
             )
         if not len(table):
             return self._empty()
-        if self._batch is None:
+        batch = getattr(confidence_fn, "batch", None)
+        if batch is None:
             return self._with_user_confidence(table, names, newest.stamp, oldest.stamp, transform_ok)
         columns = table.T
-        confidence = self._batch(columns[rep.WIDTH], columns[rep.WIDTH_OLD], columns[rep.DISTANCE], cfg, dt, transform_ok)
-        if not self._trusted:
+        confidence = batch(columns[rep.WIDTH], columns[rep.WIDTH_OLD], columns[rep.DISTANCE], cfg, dt, transform_ok)
+        if not isinstance(confidence_fn, _OWN_CONFIDENCES):
             confidence = self._checked_confidence(confidence, len(table))
         reported = confidence >= cfg.th_conf_min
         if not reported.all():

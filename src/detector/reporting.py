@@ -120,15 +120,15 @@ def beam_of(bearing: float, angle_min: float, increment: float, n: int, full_cir
 def mostly_static(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, cos: np.ndarray, sin: np.ndarray,
                   moved: np.ndarray, has_moved: bool, angle_min: float, increment: float, full_circle: bool,
                   tolerance: float, fraction: float) -> bool:
-    """Whether at least ``fraction`` of a run's beams have the ranges a static surface would give in the oldest scan.
+    """Whether a share of at least ``fraction`` of a run's beams have the ranges a static surface would give
+    in the oldest scan.
 
     ``moved`` is the newest sensor pose in the oldest sensor frame; with
     ``has_moved`` the oldest scan is read where it saw the newest beams' points.
-    Stops as soon as the answer is known.
+    Stops as soon as the answer is known (shares compared as ``count / length``).
     """
     n = len(new_r)
     c, s = math.cos(moved[2]), math.sin(moved[2])
-    needed = fraction * length
     same = 0
     for k in range(length):
         beam = (begin + k) % n
@@ -143,11 +143,11 @@ def mostly_static(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int,
             expected, observed = r, old_r[beam]
         if abs(expected - observed) <= tolerance:
             same += 1
-            if same >= needed:
+            if same / length >= fraction:
                 return True
-        elif same + (length - k - 1) < needed:
+        elif (same + length - k - 1) / length < fraction:
             return False
-    return same >= needed
+    return same / length >= fraction
 
 
 @njit
@@ -240,44 +240,18 @@ def report_rows(
 
 
 @njit
-def tracked_rows(
-    parents: tuple[np.ndarray, ...], new_table: np.ndarray, old_table: np.ndarray, new_r: np.ndarray,
-    old_r: np.ndarray, cos: np.ndarray, sin: np.ndarray, new_poses: np.ndarray, old_poses: np.ndarray, world: int,
-    dt: float, moved: np.ndarray, has_moved: bool, speed_min: float, move_beams: float, prefilter: float,
-    centre: bool, radius_max: float, step: float, shadow: bool, edge_max: float, full_circle: bool,
-    static_tolerance: float, static_fraction: float, angle_min: float, increment: float,
-) -> np.ndarray:
-    """:func:`report_rows` of the newest scan's runs that ``parents`` trace back to the oldest scan, in one call.
-
-    ``parents``: per link, newest first, each run's parent run in the older
-    scan, with a last entry -1 that a run without parent (-1) indexes.
-    """
-    count = new_table.shape[0]
-    old_runs = np.arange(count)
-    for parent in parents:
-        for k in range(count):
-            old_runs[k] = parent[old_runs[k]]
-    runs = np.flatnonzero(old_runs >= 0)
-    return report_rows(
-        new_table, old_table, runs, old_runs[runs], new_r, old_r, cos, sin, new_poses, old_poses, world, dt,
-        moved, has_moved, speed_min, move_beams, prefilter, centre, radius_max, step, shadow, edge_max,
-        full_circle, static_tolerance, static_fraction, angle_min, increment,
-    )
-
-
-@njit
 def scored_rows(
-    value: float, alpha: float, slack: float, conf_min: float, parents: tuple[np.ndarray, ...],
-    new_table: np.ndarray, old_table: np.ndarray, new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray,
-    sin: np.ndarray, new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float, moved: np.ndarray,
-    has_moved: bool, speed_min: float, move_beams: float, prefilter: float, centre: bool, radius_max: float,
-    step: float, shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float,
-    static_fraction: float, angle_min: float, increment: float,
+    value: float, alpha: float, slack: float, conf_min: float, new_table: np.ndarray, old_table: np.ndarray,
+    runs: np.ndarray, old_runs: np.ndarray, new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+    new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float, moved: np.ndarray, has_moved: bool,
+    speed_min: float, move_beams: float, prefilter: float, centre: bool, radius_max: float, step: float,
+    shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float, static_fraction: float,
+    angle_min: float, increment: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of :func:`tracked_rows` whose Eq. 1 confidence (:func:`eq1`) reaches ``conf_min``, and those confidences."""
-    table = tracked_rows(
-        parents, new_table, old_table, new_r, old_r, cos, sin, new_poses, old_poses, world, dt, moved, has_moved,
-        speed_min, move_beams, prefilter, centre, radius_max, step, shadow, edge_max, full_circle,
+    """The rows of :func:`report_rows` whose Eq. 1 confidence (:func:`eq1`) reaches ``conf_min``, and those confidences."""
+    table = report_rows(
+        new_table, old_table, runs, old_runs, new_r, old_r, cos, sin, new_poses, old_poses, world, dt, moved,
+        has_moved, speed_min, move_beams, prefilter, centre, radius_max, step, shadow, edge_max, full_circle,
         static_tolerance, static_fraction, angle_min, increment,
     )
     confidence = eq1(table[:, WIDTH], table[:, WIDTH_OLD], table[:, DISTANCE], value, alpha, slack)

@@ -60,6 +60,8 @@ class _Episode:
     perception: Perception | None
     schedules: dict[str, _Sensor]
     distance: float
+    camera_rng: np.random.Generator | None = None
+    """The camera's own generator (spawned from the episode's): its noise leaves the other draws as they are."""
     steps: int = 0
     done: bool = False
     outcome: str | None = None
@@ -145,6 +147,7 @@ class MovingObstaclesEnv(gym.Env):
         distance = math.dist(layout.robot_pose[:2], layout.goal)
         self._episode = _Episode(
             layout, world, Odometry(c.odometry, layout.robot_pose), lidar, camera, perception, schedules, distance,
+            camera_rng=rng.spawn(1)[0] if camera else None,
         )
         self._episode.path.append(layout.robot_pose[:2])
         self._sense(0.0, 0.0)
@@ -220,7 +223,7 @@ class MovingObstaclesEnv(gym.Env):
                 else:
                     assert ep.camera is not None
                     pose = compose(robot_map, self.config.camera.mount_pose)
-                    cloud = ep.camera.capture(stamp, pose, shapes, self.np_random)
+                    cloud = ep.camera.capture(stamp, pose, shapes, ep.camera_rng)
                     if ep.perception is not None:
                         ep.perception.add_cloud(cloud, robot_map, robot_odom)
 

@@ -12,9 +12,11 @@ class NormalDraws:
 
     A compiled call of the sampler draws at a third of numpy's time per draw
     but costs tens of microseconds to start; in batches that start-up is paid
-    once per dozen camera frames. What a frame gets depends only on the
-    generator's state, so a seeded episode is reproducible; a different
-    generator starts a new batch.
+    once per dozen camera frames. The draws a frame gets depend on the
+    generator's state and on those still pooled, so a seeded episode is
+    reproducible; a different generator starts a new batch. The environment
+    gives the camera a generator of its own, so that its batches leave the
+    episode's other draws (lidar, odometry) as they are.
     """
 
     def __init__(self, batch: int = 65536) -> None:
