@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -137,7 +138,8 @@ def test_segment_and_link_in_one_call_matches_the_steps(seed, moved):
     base = np.repeat(rng.uniform(0.5, 7.5, 20), 6)
     old = segmentation.segment(base, geometry, unit, **limits)
     ranges = np.roll(base + rng.normal(0, 0.05, n), int(rng.integers(0, 4)))
-    pose = (float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.02, 0.02))) if moved else None
+    shift = rng.uniform([-0.05, -0.05, -0.02], [0.05, 0.05, 0.02])
+    pose = tuple(float(v) for v in shift) if moved else None
     links = dict(pts_min=3, width_max=3, dist_delta_max=0.4)
     segments, parent = tracking.segment_and_link(ranges, geometry, unit, old, pose, **limits, **links)
     expected = segmentation.segment(ranges, geometry, unit, **limits)
@@ -154,8 +156,9 @@ def test_segment_and_link_in_one_call_matches_the_steps(seed, moved):
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(1, 8), st.integers(1, 8), st.floats(-0.1, 0.1))  # the enhancer skips empty arrays
+@given(st.integers(0, 2**32 - 1), st.integers(1, 8), st.integers(1, 8), st.floats(-0.1, 0.1))
 def test_enhancer_match_loop_matches_the_array_version(seed, k, j, shift):
+    """Both sides have objects: the enhancer skips empty arrays."""
     from detector import enhancer
 
     rng = np.random.default_rng(seed)
@@ -224,22 +227,25 @@ def test_mostly_static_decides_as_the_share_of_static_beams(length, fraction, se
         assert kernel(*args) == (share >= fraction)
 
 
-def test_scored_rows_are_the_rows_scored_by_eq1_and_kept_above_the_threshold():
+@pytest.mark.parametrize("size", [None, 5])  # measured from the rate, or given
+def test_a_compiled_report_follows_the_ring_as_the_plain_path_follows_the_slots(size):
+    """The ring of parents gives follow's runs; scored_rows gives report_rows' rows scored by Eq. 1 and kept."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from scenes import driving_scene
 
     from detector import Bank, BankConfig, reporting
+    from detector.compile import COMPILED
     from detector.confidence import PaperConfidence, eq1
     from detector.tracking import follow
 
     n = 360
     step = 2 * math.pi / n
     angles = -math.pi + step * np.arange(n)
-    bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0)
+    bank = Bank(BankConfig.lidar(bank_size=size), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0)
     compared = kept_out = 0
-    for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=30):
+    for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=40):
         bank.add_scan(t, r, poses={"odom": pose, "map": pose})
         if not bank.ready:
             continue
@@ -248,19 +254,26 @@ def test_scored_rows_are_the_rows_scored_by_eq1_and_kept_above_the_threshold():
         parents = [slots[i].parent for i in range(len(slots) - 1, 0, -1)]
         old_runs = follow(parents, np.arange(newest.segments.count))
         runs = np.flatnonzero(old_runs >= 0)
+        if COMPILED:  # the bank's own ring
+            links, newest_row = bank._links, (bank._count - 1) % len(bank._links)
+        else:  # the slots' parents in order, oldest first
+            links = np.stack([np.pad(s.parent, (0, n + 1 - len(s.parent)), constant_values=-1) for s in slots])
+            newest_row = len(links) - 1
+        ring_runs, ring_old = reporting.followed_runs(links, newest_row, newest.segments.count)
+        assert np.array_equal(ring_runs, runs) and np.array_equal(ring_old, old_runs[runs])
         moved = Bank._motion(oldest.poses, newest.poses)
         world = bank._frame_plan(tuple(newest.poses), tuple(oldest.poses))[1]
         data = (
-            newest.segments.table, oldest.segments.table, runs, old_runs[runs], newest.segments.ranges,
-            oldest.segments.ranges, bank._unit[1], bank._unit[2], newest.rows, oldest.rows, world, t - oldest.stamp,
+            newest.segments.table, oldest.segments.table, newest.segments.ranges, oldest.segments.ranges,
+            bank._unit[1], bank._unit[2], newest.rows, oldest.rows, world, t - oldest.stamp,
             np.array(moved or (0.0, 0.0, 0.0)), moved is not None, *bank._thresholds,
         )
         cfg = bank.config
         terms = PaperConfidence.terms(cfg, t - oldest.stamp, True)
-        table = reporting.report_rows(*data)
+        table = reporting.report_rows(*data[:2], runs, old_runs[runs], *data[2:])
         confidence = eq1(table[:, reporting.WIDTH], table[:, reporting.WIDTH_OLD], table[:, reporting.DISTANCE], *terms)
         keep = confidence >= cfg.th_conf_min
-        rows, scores = reporting.scored_rows(*terms, cfg.th_conf_min, *data)
+        rows, scores = reporting.scored_rows(*terms, cfg.th_conf_min, links, newest_row, *data)
         assert np.array_equal(rows, table[keep]) and np.array_equal(scores, confidence[keep])
         compared += len(table)
         kept_out += int((~keep).sum())

@@ -15,7 +15,7 @@ from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
-from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, report_rows, scored_rows
+from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, followed_runs, report_rows, scored_rows
 from detector.segmentation import ScanGeometry, Segments
 from detector.tracking import NO_PARENT, follow, segment_and_link
 
@@ -119,6 +119,7 @@ class Bank:
         self._slots: deque[_Slot] = deque(maxlen=size if size else self.config.rate_messages)
         self._first_stamp: float | None = None
         self._count = 0
+        self._links: np.ndarray | None = self._ring(size) if COMPILED and size else None
         self.projection: CloudProjection | None = None
         self._no_objects = MovingObjectArray.empty(0.0, name, sensor_frame)
         self._plans: dict[tuple[tuple[str, ...], tuple[str, ...]], _FramePlan] = {}
@@ -234,6 +235,8 @@ class Bank:
             pts_min=cfg.th_pts_min, width_max=cfg.th_width_max, dist_delta_max=cfg.th_dist_delta_max,
         )
         self._slots.append(_Slot.make(stamp, segments, pose_map, parent))
+        if self._links is not None:
+            self._keep_links(self._count, parent)
         self._count += 1
         if self._first_stamp is None:
             self._first_stamp = stamp
@@ -287,6 +290,21 @@ class Bank:
         rate = (self._count - 1) / elapsed
         self._size = bank_size_for_rate(rate, self.config.bank_span)
         self._slots = deque(self._slots, maxlen=self._size)
+        if COMPILED:
+            self._links = self._ring(self._size)
+            first = self._count - len(self._slots)
+            for i, slot in enumerate(self._slots):
+                self._keep_links(first + i, slot.parent)
+
+    def _ring(self, size: int) -> np.ndarray:
+        """Rows of parents of the bank's scans for the compiled reports, scan ``i`` in row ``i % size``."""
+        return np.full((size, self.geometry.n_points + 1), NO_PARENT, dtype=np.intp)
+
+    def _keep_links(self, index: int, parent: np.ndarray) -> None:
+        """Enter the parents of scan number ``index`` in its row of the ring, padded with ``NO_PARENT``."""
+        row = self._links[index % self._links.shape[0]]
+        row[: parent.shape[0]] = parent
+        row[parent.shape[0] :] = NO_PARENT
 
     # -------------------------------------------------------------- tracking
     @staticmethod
@@ -303,11 +321,6 @@ class Bank:
         slots = self._slots
         newest, oldest = slots[-1], slots[0]
         new_seg, old_seg = newest.segments, oldest.segments
-        parents = [slots[i].parent for i in range(len(slots) - 1, 0, -1)]
-        old_runs = follow(parents, np.arange(new_seg.count))
-        runs = (old_runs != NO_PARENT).nonzero()[0]
-        if runs.size == 0:
-            return self._empty()
         cfg, confidence_fn = self.config, self.confidence
         dt = newest.stamp - oldest.stamp
         names, world, transform_ok, new_index, old_index = self._frame_plan(tuple(newest.poses), tuple(oldest.poses))
@@ -316,17 +329,22 @@ class Bank:
         motion = (np.array(moved or _STILL_POSE), moved is not None)
         if COMPILED:
             data = (
-                new_seg.table, old_seg.table, runs, old_runs[runs], new_seg.ranges, old_seg.ranges, self._unit[1],
-                self._unit[2], new_poses, old_poses, world, dt, *motion, *self._thresholds,
+                new_seg.table, old_seg.table, new_seg.ranges, old_seg.ranges, self._unit[1], self._unit[2],
+                new_poses, old_poses, world, dt, *motion, *self._thresholds,
             )
-            if type(confidence_fn) is PaperConfidence:  # rows, Eq. 1 and the threshold in one compiled call
+            ring = (self._links, (self._count - 1) % self._links.shape[0])
+            if type(confidence_fn) is PaperConfidence:  # tracking, rows, Eq. 1 and the threshold in one call
                 terms = PaperConfidence.terms(cfg, dt, transform_ok)
-                table, confidence = scored_rows(*terms, cfg.th_conf_min, *data)
+                table, confidence = scored_rows(*terms, cfg.th_conf_min, *ring, *data)
                 if not len(table):
                     return self._empty()
                 return self._array(table, names, newest.stamp, oldest.stamp, transform_ok, confidence)
-            table = report_rows(*data)
+            runs, old_runs = followed_runs(*ring, new_seg.count)
+            table = report_rows(*data[:2], runs, old_runs, *data[2:])
         else:
+            parents = [slots[i].parent for i in range(len(slots) - 1, 0, -1)]
+            old_runs = follow(parents, np.arange(new_seg.count))
+            runs = (old_runs != NO_PARENT).nonzero()[0]
             # Plain Python reads list items several times faster than array items.
             (new_table, new_r), (old_table, old_r) = new_seg.lists, old_seg.lists
             table = report_rows(

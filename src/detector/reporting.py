@@ -240,15 +240,36 @@ def report_rows(
 
 
 @njit
+def followed_runs(links: np.ndarray, newest: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The newest scan's runs (of ``count``) that the bank's ring of parents traces back to its oldest scan,
+    and their runs there.
+
+    ``links`` holds one row of parents per scan in the bank (padded with -1,
+    which a run without parent also indexes); row ``newest`` is the newest
+    scan's and the rows before it, cyclically, the older ones'.
+    """
+    size = links.shape[0]
+    old_runs = np.arange(count)
+    for j in range(size - 1):
+        row = links[(newest - j) % size]
+        for k in range(count):
+            old_runs[k] = row[old_runs[k]]
+    runs = np.flatnonzero(old_runs >= 0)
+    return runs, old_runs[runs]
+
+
+@njit
 def scored_rows(
-    value: float, alpha: float, slack: float, conf_min: float, new_table: np.ndarray, old_table: np.ndarray,
-    runs: np.ndarray, old_runs: np.ndarray, new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-    new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float, moved: np.ndarray, has_moved: bool,
-    speed_min: float, move_beams: float, prefilter: float, centre: bool, radius_max: float, step: float,
-    shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float, static_fraction: float,
-    angle_min: float, increment: float,
+    value: float, alpha: float, slack: float, conf_min: float, links: np.ndarray, newest: int,
+    new_table: np.ndarray, old_table: np.ndarray, new_r: np.ndarray, old_r: np.ndarray, cos: np.ndarray,
+    sin: np.ndarray, new_poses: np.ndarray, old_poses: np.ndarray, world: int, dt: float, moved: np.ndarray,
+    has_moved: bool, speed_min: float, move_beams: float, prefilter: float, centre: bool, radius_max: float,
+    step: float, shadow: bool, edge_max: float, full_circle: bool, static_tolerance: float,
+    static_fraction: float, angle_min: float, increment: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of :func:`report_rows` whose Eq. 1 confidence (:func:`eq1`) reaches ``conf_min``, and those confidences."""
+    """The rows of :func:`report_rows` for the runs :func:`followed_runs` finds whose Eq. 1 confidence
+    (:func:`eq1`) reaches ``conf_min``, and those confidences: a report in one call."""
+    runs, old_runs = followed_runs(links, newest, new_table.shape[0])
     table = report_rows(
         new_table, old_table, runs, old_runs, new_r, old_r, cos, sin, new_poses, old_poses, world, dt, moved,
         has_moved, speed_min, move_beams, prefilter, centre, radius_max, step, shadow, edge_max, full_circle,
