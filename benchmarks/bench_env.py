@@ -9,7 +9,8 @@ Prints three tables (medians over repeats, all measured in this run):
    lidar-only and lidar + depth camera with the detector in the loop, against
    the targets, with each step broken down into physics, lidar, camera,
    detector, observation and the rest;
-3. the throughput of 2 processes through ``AsyncVectorEnv``.
+3. the throughput of 2 processes through ``AsyncVectorEnv``, with the full
+   and the compact ``info``.
 
 Run: ``python benchmarks/bench_env.py [--steps 1000] [--repeats 5]``.
 """
@@ -29,6 +30,7 @@ import pymunk
 
 import mof_env  # noqa: F401  (registers the ids)
 from detector.compile import COMPILED
+from mof_env.config import INFO_LEVELS
 from mof_env.env import MovingObstaclesEnv
 from mof_env.raycasting import cast_arrays, cast_loop
 
@@ -146,8 +148,10 @@ def _scan_table(repeats: int) -> list[tuple[str, float, float]]:
     return [(name, seconds, baseline / seconds) for name, seconds in rows]
 
 
-def _async_throughput(steps: int, repeats: int) -> float:
-    envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async", vector_kwargs={"context": "spawn"}, **BASE)
+def _async_throughput(steps: int, repeats: int, info: str) -> float:
+    envs = gym.make_vec(
+        ENV_ID, num_envs=2, vectorization_mode="async", vector_kwargs={"context": "spawn"}, info=info, **BASE
+    )
     try:
         envs.reset(seed=0)
         actions = np.tile(np.array([0.6, 0.3], dtype=np.float32), (2, 1))
@@ -191,9 +195,10 @@ def main() -> None:
 
     print("\n3. AsyncVectorEnv, 2 spawned processes, lidar + detector")
     single = statistics.median(args.steps / _run_steps(_env({}), args.steps) for _ in range(args.repeats))
-    pair = _async_throughput(args.steps, args.repeats)
-    print(f"   {'one process (baseline)':<26} {single:>8.0f} steps/s")
-    print(f"   {'2 processes, async':<26} {pair:>8.0f} steps/s  ({pair / single:.2f}x)")
+    print(f"   {'one process (baseline)':<36} {single:>8.0f} steps/s")
+    for info in INFO_LEVELS:
+        pair = _async_throughput(args.steps, args.repeats, info)
+        print(f"   {f'2 processes, async, info {info}':<36} {pair:>8.0f} steps/s  ({pair / single:.2f}x)")
 
 
 if __name__ == "__main__":

@@ -82,6 +82,11 @@ def test_bad_settings_are_refused():
         ResidualFlowField(gym.make("mof_env/Crossing-v0", action={"type": "discrete"}))
     with pytest.raises(ValueError, match="residual"):
         TrainConfig(residual=-1.0)
+    compact = gym.make("mof_env/Crossing-v0", info="compact")
+    with pytest.raises(ValueError, match=r"reads the full info .* without info='compact'"):
+        ResidualFlowField(compact)
+    with pytest.raises(ValueError, match=r"an episode's record reads the full info"):
+        run_episode(compact, Constant([0.0, 0.0]), seed=0)
 
 
 def test_the_policy_matches_the_environment_it_was_trained_in():

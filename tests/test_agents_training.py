@@ -11,7 +11,7 @@ from agents.cli import main
 from agents.envs import make_env
 from agents.episodes import run_episode
 from agents.learned_policy import SHIPPED_MODELS, StableBaselinesPolicy, model_algo
-from agents.training import FixedSeeds, TrainConfig, train
+from agents.training import FixedSeeds, TrainConfig, make_vec_env, train
 
 SHORT_EPISODES = {"time_limit": 2.0}
 TINY_PPO = {"n_steps": 128, "batch_size": 64, "n_epochs": 2}
@@ -37,6 +37,17 @@ def test_fixed_seeds_repeat_the_same_episodes():
     env = FixedSeeds(make_env("mof_env/Crossing-v0", "oracle"), [5, 6])
     first = [env.reset(seed=123)[0] for _ in range(3)]
     assert np.array_equal(first[0], first[2]) and not np.array_equal(first[0], first[1])
+
+
+def test_plain_agents_train_on_the_compact_info_and_residual_ones_on_the_full():
+    for residual, heavy in ((0.0, False), (0.3, True)):
+        vec = make_vec_env(TrainConfig(n_envs=1, residual=residual, env_config=SHORT_EPISODES))
+        try:
+            vec.reset()
+            _, _, _, infos = vec.step(np.zeros((1, 2), dtype=np.float32))
+        finally:
+            vec.close()
+        assert "rewards" in infos[0] and ("truth" in infos[0]) is heavy
 
 
 @pytest.fixture(scope="module")

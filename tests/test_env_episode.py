@@ -125,6 +125,17 @@ def test_the_camera_leaves_the_lidar_and_odometry_noise_as_they_are():
     assert np.isfinite(scans[-1][0]).sum() > 100  # the scans see the room
 
 
+def test_compact_info_keeps_the_episode_and_drops_the_heavy_entries():
+    config = {"camera": {"enabled": True}, "lidar": {"dropout": 0.05}, "terminate_on_collision": False}
+    full, compact = _rollout(4, **config), _rollout(4, info="compact", **config)
+    compact_keys = {"time", "outcome", "is_success", "rewards", "collisions", "distance_to_goal"}
+    assert len(full) == len(compact) > 40
+    for a, b in zip(full, compact, strict=True):
+        assert data_equivalence(a[:-1], b[:-1], exact=True)  # observation, reward, terminated, truncated
+        assert set(b[-1]) == compact_keys and compact_keys < set(a[-1])
+        assert data_equivalence({k: a[-1][k] for k in compact_keys}, b[-1], exact=True)
+
+
 def test_same_seed_same_crowd_episode():
     a, b = _rollout(3, env_id="mof_env/CrowdNavCircle-v0"), _rollout(3, env_id="mof_env/CrowdNavCircle-v0")
     assert data_equivalence(a, b, exact=True)
@@ -216,6 +227,18 @@ def test_async_vector_env_with_spawned_workers():
         assert obs.shape == (2, 52) and reward.shape == (2,)
         assert len(info["truth"]) == 2
         assert [image.shape for image in envs.render()] == [(96, 96, 3)] * 2
+    finally:
+        envs.close()
+
+
+def test_async_vector_env_with_compact_info():
+    envs = gym.make_vec("mof_env/Navigation-v0", num_envs=2, vectorization_mode="async",
+                        vector_kwargs={"context": "spawn"}, info="compact")
+    try:
+        envs.reset(seed=[0, 1])
+        _, _, _, _, info = envs.step(envs.action_space.sample())
+        assert "truth" not in info and info["distance_to_goal"].shape == (2,)
+        assert info["rewards"]["progress"].shape == (2,)
     finally:
         envs.close()
 

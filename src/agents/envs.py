@@ -55,10 +55,17 @@ def env_kwargs(perception: Perception, env_config: Mapping[str, Any] | None = No
     return merged(dict(env_config or {}), own)
 
 
+def check_full_info(env: gym.Env, reader: str) -> None:
+    """Raise unless ``env`` gives the full ``info`` that ``reader`` reads (the truth, detections, scan, poses)."""
+    if env.unwrapped.config.info != "full":
+        raise ValueError(f"{reader} reads the full info (truth, detections, scan, poses); make the env without "
+                         f"info={env.unwrapped.config.info!r}")
+
+
 def make_env(env_id: str, perception: Perception, env_config: Mapping[str, Any] | None = None) -> gym.Env:
     """The environment ``env_id`` observed through ``perception``; ``env_config`` as ``gym.make`` keywords."""
     return gym.make(qualified_id(env_id), **env_kwargs(perception, env_config))
 
 
-__all__ = ["OBJECT_PARTS", "OBSERVATION_OF", "PERCEPTIONS", "Perception", "env_kwargs", "make_env",
-           "observation_through", "qualified_id"]
+__all__ = ["OBJECT_PARTS", "OBSERVATION_OF", "PERCEPTIONS", "Perception", "check_full_info", "env_kwargs",
+           "make_env", "observation_through", "qualified_id"]

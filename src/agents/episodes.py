@@ -9,6 +9,7 @@ from typing import Any, Mapping
 import gymnasium as gym
 import numpy as np
 
+from agents.envs import check_full_info
 from agents.policy import Policy, check_continuous
 from agents.scene import scene_of
 
@@ -58,6 +59,7 @@ def obstacle_gap(info: Mapping[str, Any], robot_radius: float) -> float:
 def run_episode(env: gym.Env, policy: Policy, seed: int) -> EpisodeRecord:
     """Reset ``env`` with ``seed`` and run ``policy`` until the episode ends."""
     check_continuous(env.action_space)
+    check_full_info(env, "an episode's record")
     observation, info = env.reset(seed=seed)
     policy.reset(scene_of(env))
     radius = env.unwrapped.config.robot.radius

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from agents.envs import Perception
+from agents.envs import Perception, check_full_info
 from agents.flowfield_policy import FlowFieldPolicy
 from agents.policy import Policy
 from agents.scene import Scene, scene_of
@@ -69,6 +69,7 @@ class ResidualFlowField(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.Wrapper.__init__(self, env)
         if not isinstance(env.action_space, spaces.Box):
             raise TypeError("the residual agent corrects continuous actions: set action={'type': 'continuous'}")
+        check_full_info(env, "the residual agent's flow field")
         self.scale = check_scale(scale)
         self.planner = FlowFieldPolicy(perception)
         low, high = _flat_bounds(env.observation_space)

@@ -121,9 +121,16 @@ class FixedSeeds(gym.Wrapper):
 
 
 def _train_env(config: TrainConfig) -> gym.Env:
-    """One training environment (module level so spawned workers can build it)."""
-    env = make_env(config.env_id, config.perception, config.env_config)
-    return ResidualFlowField(env, config.perception, config.residual) if config.residual else env
+    """One training environment (module level so spawned workers can build it).
+
+    A plain agent learns from observations and rewards alone, so its
+    environments send the compact ``info`` (unless ``env_config`` says
+    otherwise); the residual wrapper reads the full one.
+    """
+    if config.residual:
+        return ResidualFlowField(make_env(config.env_id, config.perception, config.env_config), config.perception,
+                                 config.residual)
+    return make_env(config.env_id, config.perception, {"info": "compact"} | dict(config.env_config))
 
 
 def _eval_env(config: TrainConfig) -> gym.Env:

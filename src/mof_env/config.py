@@ -14,7 +14,11 @@ from mof_env.odometry import OdometryConfig
 from mof_env.perception import DetectorConfig
 from mof_env.rewards import RewardConfig
 from mof_env.robot import RobotConfig
-from mof_env.validation import check_bool, check_int, check_number, from_mapping
+from mof_env.validation import check_bool, check_choice, check_int, check_number, from_mapping
+
+
+INFO_LEVELS = ("full", "compact")
+"""The values of :attr:`EnvConfig.info`."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,10 @@ class EnvConfig:
     goal_tolerance: float = 0.3
     """The goal is reached when the robot's centre is this close (m)."""
     terminate_on_collision: bool = True
+    info: str = "full"
+    """What each step's ``info`` holds: ``"full"`` (also the truth, the detections, the scan and the poses) or
+    ``"compact"`` (time, outcome, is_success, rewards, collisions, distance_to_goal), for vectorised training,
+    where every step's ``info`` crosses a process boundary."""
     robot: RobotConfig = RobotConfig()
     lidar: LidarConfig = LidarConfig()
     camera: CameraConfig = CameraConfig()
@@ -69,6 +77,7 @@ class EnvConfig:
         check_number("time_limit", self.time_limit, 0.0, 1e6, low_open=True)
         check_number("goal_tolerance", self.goal_tolerance, 0.0, 100.0, low_open=True)
         check_bool("terminate_on_collision", self.terminate_on_collision)
+        check_choice("info", self.info, INFO_LEVELS)
         for name, kind in self.NESTED.items():
             if not isinstance(getattr(self, name), kind):
                 raise TypeError(f"{name} must be a {kind.__name__} or a mapping of its fields")
@@ -96,4 +105,4 @@ class EnvConfig:
         return asdict(self)
 
 
-__all__ = ["EnvConfig"]
+__all__ = ["INFO_LEVELS", "EnvConfig"]

@@ -272,17 +272,21 @@ class MovingObstaclesEnv(gym.Env):
         ep = self._episode
         assert ep is not None
         world = ep.world
-        return {
+        info = {
             "time": world.time,
             "outcome": ep.outcome,
             "is_success": reached,
             "rewards": rewards,
             "collisions": tuple(collisions or ()),
+            "distance_to_goal": ep.distance,
+        }
+        if self.config.info == "compact":
+            return info
+        return info | {
             "robot_pose": world.pose,
             "robot_pose_odom": ep.odometry.pose,
             "robot_velocity": world.robot_velocity.copy(),
             "goal": ep.layout.goal,
-            "distance_to_goal": ep.distance,
             "truth": truth,
             "detections": detections,
             "scan": ep.last_scan,
