@@ -11,6 +11,7 @@ from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import data_equivalence
 
 import mof_env  # noqa: F401  (registers the ids)
+from mof_env.lidar import Lidar
 from mof_env.rewards import RewardConfig, reward_terms
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -123,6 +124,31 @@ def test_the_camera_leaves_the_lidar_and_odometry_noise_as_they_are():
     assert all(np.array_equal(a, b) for a, b in scans) and len(scans) > 20
     assert all(np.array_equal(a, b) for a, b in odometry)
     assert np.isfinite(scans[-1][0]).sum() > 100  # the scans see the room
+
+
+def test_a_rotating_lidar_sweeps_the_world_as_it_moves():
+    env = gym.make("mof_env/PaperCrossing-v0", lidar={"rotating": True, "noise_std": 0.0},
+                   scenario_params={"speed": 2.0, "distance": 2.0})
+    base = env.unwrapped
+    _, info = env.reset(seed=0)
+    assert info["scan"].time_increment == 0.0  # the scan at reset: one instant, the world has no past
+    config, start = base.config.lidar, info["robot_pose"]
+    for _ in range(15):
+        *_, info = env.step(np.zeros(2, dtype=np.float32))
+    scan, world = info["scan"], base._episode.world
+    assert info["robot_pose"] == start  # the paper's sensors stand still
+    assert scan.time_increment == pytest.approx(config.angle_increment / (2 * math.pi * config.rate))
+    last_slice = Lidar(config, base.layout.static_map).slice_times(0.0)[-1]
+    assert scan.stamp == max(k / config.rate for k in range(40) if k / config.rate + last_slice <= info["time"] + 1e-9)
+    # Replayed: each slice among the obstacles at its own time, from the sensor's pose.
+    replay = Lidar(config, base.layout.static_map)
+    sweep = replay.sweep(scan.stamp, scan.pose)
+    shapes_at = lambda t: world.obstacles.shapes(*world.obstacles.state(t)[::2])  # noqa: E731
+    for t in sweep.times:
+        replay.cast_slice(sweep, scan.pose, shapes_at(t))
+    assert np.array_equal(replay.finish(sweep, np.random.default_rng(0)).ranges, scan.ranges)
+    instant = replay.scan(scan.stamp, scan.pose, shapes_at(scan.stamp), np.random.default_rng(0))
+    assert (np.isfinite(instant.ranges) & ~np.isclose(instant.ranges, scan.ranges)).sum() >= 3
 
 
 def test_compact_info_keeps_the_episode_and_drops_the_heavy_entries():

@@ -78,6 +78,72 @@ def test_lidar_config_rejects_bad_values():
         LidarConfig(dropout=1.5)
     with pytest.raises(ValueError, match="lidar.mount"):
         LidarConfig(mount=(0.0, 0.0))
+    with pytest.raises(ValueError, match=r"lidar.sweep_slices must lie in \[1, 360\]"):
+        LidarConfig(rotating=True, sweep_slices=361)
+    with pytest.raises(TypeError, match="lidar.rotating must be a bool"):
+        LidarConfig(rotating=1)
+
+
+def _swept(lidar, stamp, pose_at, shapes_at):
+    """A rotating lidar's scan: each slice cast from ``pose_at(t)`` among ``shapes_at(t)`` at its time t."""
+    sweep = lidar.sweep(stamp, pose_at(stamp))
+    for t in sweep.times:
+        lidar.cast_slice(sweep, pose_at(t), shapes_at(t))
+    return lidar.finish(sweep, np.random.default_rng(0))
+
+
+def _ray_circle(angles, centre, radius):
+    """Range from the origin along each angle to the circle (+inf where the ray misses)."""
+    proj = centre[0] * np.cos(angles) + centre[1] * np.sin(angles)
+    disc = radius**2 - (centre @ centre - proj**2)
+    with np.errstate(invalid="ignore"):
+        return np.where((disc >= 0) & (proj > 0), proj - np.sqrt(disc), np.inf)
+
+
+def test_a_rotating_lidar_takes_each_beam_when_its_turn_comes():
+    config = LidarConfig(noise_std=0.0, range_max=20.0, rotating=True, sweep_slices=360)
+    lidar, stamp, speed = Lidar(config, ROOM), 0.2, 4.0
+    centre_at = lambda t: np.array([3.0, -1.0 + speed * t])  # noqa: E731  (crosses beam 180, +x, at ~0.245 s)
+    scan = _swept(lidar, stamp, lambda t: (0.0, 0.0, 0.0), lambda t: _circles((*centre_at(t), 0.3)))
+    dt = config.angle_increment / (2 * math.pi * config.rate)
+    assert scan.stamp == stamp and scan.time_increment == pytest.approx(1 / (360 * 11.0))
+    np.testing.assert_allclose(lidar.slice_times(stamp), stamp + dt * np.arange(360), rtol=0, atol=1e-15)
+    angles = config.angles
+    expected = np.array([_ray_circle(angles[i : i + 1], centre_at(stamp + i * dt), 0.3)[0] for i in range(360)])
+    hit = np.isfinite(expected)
+    assert 8 <= hit.sum() <= 14
+    np.testing.assert_allclose(scan.ranges[hit], expected[hit], rtol=1e-12)
+    at_once = lidar.caster.cast((0.0, 0.0, 0.0), _circles((*centre_at(stamp), 0.3)))[1]
+    np.testing.assert_allclose(at_once, _ray_circle(angles, centre_at(stamp), 0.3), rtol=1e-12)
+    assert (np.isfinite(at_once) != hit).sum() >= 4  # at the stamp the circle was 0.18 m further back
+
+
+def test_a_rotating_lidar_on_a_moving_robot_sees_the_walls_from_each_slices_pose():
+    speed, stamp = 1.0, 0.5
+    pose_at = lambda t: (speed * t, 0.0, 0.0)  # noqa: E731  (toward the wall at x = 6)
+    exact = Lidar(LidarConfig(noise_std=0.0, rotating=True, sweep_slices=360), ROOM)
+    scan = _swept(exact, stamp, pose_at, lambda t: _circles())
+    dt = scan.time_increment
+    assert scan.pose == pose_at(stamp)
+    assert scan.ranges[180] == pytest.approx(6.0 - speed * (stamp + 180 * dt), abs=1e-12)  # forward
+    assert scan.ranges[0] == pytest.approx(4.0 + speed * stamp, abs=1e-12)  # backward, the first beam
+    sliced = Lidar(LidarConfig(noise_std=0.0, rotating=True), ROOM)  # 24 slices of 15 beams
+    assert sliced.slices[12] == (180, 195)
+    scan = _swept(sliced, stamp, pose_at, lambda t: _circles())
+    assert scan.ranges[180] == pytest.approx(6.0 - speed * (stamp + 187 * dt), abs=1e-12)  # the slice's middle beam
+    sweep = sliced.sweep(stamp, pose_at(stamp))
+    with pytest.raises(RuntimeError, match="24 slices left to cast"):
+        sliced.finish(sweep, np.random.default_rng(0))
+
+
+def test_a_still_rotating_lidar_gives_the_instant_scan():
+    shapes = _circles((2.0, 1.0, 0.4), (-1.5, -2.0, 0.3))
+    instant = Lidar(LidarConfig(noise_std=0.02), ROOM).scan(0.3, (0.5, 0.2, 0.4), shapes, np.random.default_rng(3))
+    rotating = Lidar(LidarConfig(noise_std=0.02, rotating=True, sweep_slices=7), ROOM)
+    sweep = rotating.sweep(0.3, (0.5, 0.2, 0.4))
+    while not sweep.complete:
+        rotating.cast_slice(sweep, (0.5, 0.2, 0.4), shapes)
+    assert np.array_equal(rotating.finish(sweep, np.random.default_rng(3)).ranges, instant.ranges)
 
 
 _F32_TOL = 1e-6  # clouds are float32, as depth cameras publish them: ~2e-7 m resolution at 3 m

@@ -14,8 +14,8 @@ from mof_env.actions import ActionMapper
 from mof_env.camera import DepthCamera
 from mof_env.config import EnvConfig
 from mof_env.crowdnav import CircleCrossing
-from mof_env.geometry import compose, nearest_gaps
-from mof_env.lidar import Lidar, Scan
+from mof_env.geometry import Pose, compose, nearest_gaps
+from mof_env.lidar import Lidar, Scan, Sweep
 from mof_env.observations import ObservationBuilder
 from mof_env.obstacles import Obstacles
 from mof_env.odometry import Odometry
@@ -66,6 +66,10 @@ class _Episode:
     done: bool = False
     outcome: str | None = None
     last_scan: Scan | None = None
+    sweep: Sweep | None = None
+    """A rotating lidar's scan in progress."""
+    sweep_poses: tuple[Pose, Pose] | None = None
+    """The robot's map and odom poses at the stamp of :attr:`sweep`."""
     collisions: list[Collision] = field(default_factory=list)
     path: list[tuple[float, float]] = field(default_factory=list)
 
@@ -206,6 +210,9 @@ class MovingObstaclesEnv(gym.Env):
         assert ep is not None
         world = ep.world
         for source, schedule in ep.schedules.items():
+            if source == "lidar" and self.config.lidar.rotating and t1 > t0:  # the scan at reset: one instant
+                self._sweep_lidar(t0, t1)
+                continue
             while schedule.next_stamp <= t1 + 1e-9 and (schedule.next_stamp > t0 + 1e-9 or schedule.count == 0):
                 stamp = schedule.next_stamp
                 schedule.count += 1
@@ -226,6 +233,39 @@ class MovingObstaclesEnv(gym.Env):
                     cloud = ep.camera.capture(stamp, pose, shapes, ep.camera_rng)
                     if ep.perception is not None:
                         ep.perception.add_cloud(cloud, robot_map, robot_odom)
+
+    def _sweep_lidar(self, t0: float, t1: float) -> None:
+        """Start the rotating lidar's sweeps due in (t0, t1] and cast their slices due by t1, in time order.
+
+        Each slice is cast from the robot's pose and among the shapes at its
+        own time; a finished sweep goes to the detector with the robot's poses
+        at its stamp, its first beam's time.
+        """
+        ep = self._episode
+        assert ep is not None and ep.lidar is not None
+        world, schedule, mount = ep.world, ep.schedules["lidar"], self.config.lidar.mount
+        while True:
+            if ep.sweep is None:
+                if schedule.next_stamp > t1 + 1e-9:
+                    return
+                stamp = schedule.next_stamp
+                schedule.count += 1
+                robot_map = world.robot_pose_at(stamp)
+                ep.sweep = ep.lidar.sweep(stamp, compose(robot_map, mount))
+                ep.sweep_poses = (robot_map, ep.odometry.pose_at((stamp - t0) / (t1 - t0)))
+            sweep = ep.sweep
+            while sweep.next_time <= t1 + 1e-9:
+                t = sweep.next_time
+                positions, _, headings = world.obstacle_state(t)
+                shapes = world.obstacles.shapes(positions, headings)
+                ep.lidar.cast_slice(sweep, compose(world.robot_pose_at(t), mount), shapes)
+            if not sweep.complete:
+                return
+            ep.last_scan = ep.lidar.finish(sweep, self.np_random)
+            ep.sweep = None
+            if ep.perception is not None:
+                assert ep.sweep_poses is not None
+                ep.perception.add_scan(ep.last_scan, *ep.sweep_poses)
 
     # ---------------------------------------------------------- observation
     def _observe(self) -> tuple[Any, Detections, GroundTruth]:

@@ -34,6 +34,13 @@ class LidarConfig:
     """Probability that a beam returns nothing."""
     mount: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Sensor pose (x, y, yaw) in ``base_link``."""
+    rotating: bool = False
+    """Sweep the beams as a spinning lidar does, one turn per ``1 / rate`` s: beam ``i`` is taken
+    ``i * time_increment`` after the scan's stamp, from the robot's pose then and of the world as it is then.
+    False takes every beam at the stamp."""
+    sweep_slices: int = 24
+    """With ``rotating``: the sweep is cast in this many slices of consecutive beams, each at the time of its
+    middle beam (within a slice, a shape at speed v is off by at most v * slice time / 2)."""
 
     def __post_init__(self) -> None:
         check_bool("lidar.enabled", self.enabled)
@@ -48,6 +55,8 @@ class LidarConfig:
         check_number("lidar.noise_std", self.noise_std, 0.0, 10.0)
         check_number("lidar.dropout", self.dropout, 0.0, 1.0)
         check_mount("lidar.mount", self.mount, 3)
+        check_bool("lidar.rotating", self.rotating)
+        check_int("lidar.sweep_slices", self.sweep_slices, 1, self.n_beams)
 
     @property
     def full_circle(self) -> bool:
@@ -62,6 +71,19 @@ class LidarConfig:
         """Beam angles in the sensor frame (rad)."""
         return self.angle_min + self.angle_increment * np.arange(self.n_beams)
 
+    @property
+    def time_increment(self) -> float:
+        """Time (s) between two beams: ``angle_increment`` at one turn per ``1 / rate`` s; 0 unless ``rotating``."""
+        return self.angle_increment / (2 * math.pi * self.rate) if self.rotating else 0.0
+
+    @property
+    def slices(self) -> tuple[tuple[int, int], ...]:
+        """The beams [first, end) cast together: all of them, or ``sweep_slices`` runs when ``rotating``."""
+        if not self.rotating:
+            return ((0, self.n_beams),)
+        edges = np.linspace(0, self.n_beams, self.sweep_slices + 1).round().astype(int).tolist()
+        return tuple(zip(edges[:-1], edges[1:]))
+
 
 @dataclass(frozen=True, eq=False)
 class Scan(ArrayRecord):
@@ -75,27 +97,87 @@ class Scan(ArrayRecord):
     range_max: float
     pose: Pose
     """Sensor pose in the map at ``stamp`` (truth)."""
+    time_increment: float = 0.0
+    """Time (s) from one beam to the next; beam ``i`` was taken at ``stamp + i * time_increment``."""
 
 
 class Lidar:
-    """Produces :class:`Scan` s of the world by vectorised ray casting."""
+    """Produces :class:`Scan` s of the world by vectorised ray casting: at one instant, or swept slice by slice."""
 
     def __init__(self, config: LidarConfig, static_map: StaticMap) -> None:
         self.config = config
-        self.caster = RayCaster(static_map, config.angles, config.range_max)
+        angles = config.angles
+        self.caster = RayCaster(static_map, angles, config.range_max)
+        self.slices = config.slices
+        self._slice_casters = (
+            [RayCaster(static_map, angles[a:b], config.range_max) for a, b in self.slices]
+            if config.rotating else [self.caster]
+        )
         self._angle_increment = config.angle_increment
         self._no_noise, self._no_dropouts = np.zeros(0), np.zeros(0, dtype=bool)
 
     def scan(self, stamp: float, pose: Pose, shapes: DynamicShapes, rng: np.random.Generator) -> Scan:
-        """A scan taken at ``stamp`` from the sensor pose ``pose`` (map frame)."""
-        c = self.config
+        """A scan with every beam taken at ``stamp`` from the sensor pose ``pose`` (map frame)."""
         static, dynamic, _ = self.caster.cast(pose, shapes)
+        return self._finished(stamp, pose, static, dynamic, rng, 0.0)
+
+    def slice_times(self, stamp: float) -> list[float]:
+        """When each slice of a sweep starting at ``stamp`` is cast: at its middle beam's time."""
+        dt = self.config.time_increment
+        return [stamp + 0.5 * (a + b - 1) * dt for a, b in self.slices]
+
+    def sweep(self, stamp: float, pose: Pose) -> Sweep:
+        """A sweep starting at ``stamp`` from the sensor pose ``pose``, to be cast slice by slice."""
+        n = self.config.n_beams
+        return Sweep(stamp, pose, self.slice_times(stamp), np.empty(n), np.empty(n))
+
+    def cast_slice(self, sweep: Sweep, pose: Pose, shapes: DynamicShapes) -> None:
+        """Cast the next slice of ``sweep`` from the sensor pose ``pose`` among ``shapes``, both at its time."""
+        k = sweep.cast
+        a, b = self.slices[k]
+        static, dynamic, _ = self._slice_casters[k].cast(pose, shapes)
+        sweep.static[a:b], sweep.dynamic[a:b] = static, dynamic
+        sweep.cast = k + 1
+
+    def finish(self, sweep: Sweep, rng: np.random.Generator) -> Scan:
+        """The scan of a sweep whose slices are all cast (stamp and pose: its first beam's)."""
+        if not sweep.complete:
+            raise RuntimeError(f"the sweep has {len(sweep.times) - sweep.cast} slices left to cast")
+        return self._finished(sweep.stamp, sweep.pose, sweep.static, sweep.dynamic, rng, self.config.time_increment)
+
+    def _finished(
+        self, stamp: float, pose: Pose, static: np.ndarray, dynamic: np.ndarray, rng: np.random.Generator,
+        time_increment: float,
+    ) -> Scan:
+        c = self.config
         # The draws of rng.normal(0, noise_std, n), then of the dropouts, in this order.
         noise = rng.standard_normal(c.n_beams) if c.noise_std > 0 else self._no_noise
         dropped = rng.random(c.n_beams) < c.dropout if c.dropout > 0 else self._no_dropouts
         finish = finish_ranges_loop if COMPILED else finish_ranges_arrays
         ranges = finish(static, dynamic, noise, c.noise_std, dropped, c.range_min, c.range_max)
-        return Scan(stamp, ranges, c.angle_min, self._angle_increment, c.range_min, c.range_max, pose)
+        return Scan(stamp, ranges, c.angle_min, self._angle_increment, c.range_min, c.range_max, pose, time_increment)
+
+
+@dataclass(eq=False)
+class Sweep:
+    """A rotating lidar's scan in progress: its stamp and sensor pose, the slices' times and the ranges cast so far."""
+
+    stamp: float
+    pose: Pose
+    times: list[float]
+    static: np.ndarray
+    dynamic: np.ndarray
+    cast: int = 0
+    """Slices cast so far (in order)."""
+
+    @property
+    def next_time(self) -> float:
+        """The time of the next slice to cast (+inf when all are)."""
+        return self.times[self.cast] if self.cast < len(self.times) else math.inf
+
+    @property
+    def complete(self) -> bool:
+        return self.cast == len(self.times)
 
 
 def finish_ranges_arrays(
@@ -133,4 +215,4 @@ def finish_ranges_loop(
     return static
 
 
-__all__ = ["Lidar", "LidarConfig", "Scan", "finish_ranges_arrays", "finish_ranges_loop"]
+__all__ = ["Lidar", "LidarConfig", "Scan", "Sweep", "finish_ranges_arrays", "finish_ranges_loop"]
