@@ -86,6 +86,30 @@ def driving_scene(
         yield t, ranges, pose, people, velocity, seen
 
 
+def spinning_crossing_scene(
+    angles: np.ndarray, *, speed: float, distance: float = 3.0, rate: float = 11.0, scans: int = 20,
+    time_increment: float = 0.0,
+):
+    """A still sensor whose beam ``i`` is taken ``i * time_increment`` after each stamp; a walker (r 0.3 m)
+    crossing at ``distance`` m ahead along +y at ``speed``, in a walled room.
+
+    Yields ``(t, ranges, pose, people, velocities, seen)`` as :func:`driving_scene`, the truth at the stamps.
+    """
+    walls = room_walls(6.0, 4.0)
+    directions = np.stack((np.cos(angles), np.sin(angles)), axis=1)
+    velocity = np.array([[0.0, speed]])
+    start = np.array([distance, -1.5])
+    for k in range(scans):
+        t = k / rate
+        centres = start + velocity * (t + time_increment * np.arange(len(angles)))[:, None]  # at each beam's time
+        b = -np.sum(directions * centres, axis=1)
+        disc = b * b - (np.sum(centres * centres, axis=1) - 0.09)
+        near = -b - np.sqrt(np.maximum(disc, 0.0))
+        walker = np.where((disc >= 0) & (near > 0), near, np.inf)
+        ranges = np.minimum(walker, scan(angles, walls=walls))
+        yield t, ranges, (0.0, 0.0, 0.0), (start + velocity * t), velocity, [bool(np.isfinite(walker).any())]
+
+
 def score_scene(bank, scene, gate: float = 0.5) -> tuple[float, float, float, float]:
     """Run a bank over a scene of ``(t, ranges, pose, people, velocities, seen)``; score it against the truth.
 

@@ -42,6 +42,9 @@ def test_leg_tracker_bag_has_the_geometry_its_readme_gives() -> None:
     last_angle = first.angle_min + 511 * first.angle_increment
     assert last_angle == pytest.approx(1.5647, abs=1e-3)
     assert (first.range_min, first.range_max) == pytest.approx((0.02, 5.6), abs=1e-6)
+    # A spinning sensor: 0.1 ms from beam to beam, the 512 beams in half of its 0.1 s turn.
+    (time_increment,) = {s.time_increment for s in scans}
+    assert time_increment == pytest.approx(9.765625e-05, rel=1e-6)
     stamps = np.array([s.stamp for s in scans])
     assert np.all(np.diff(stamps) > 0)
     assert stamps[-1] - stamps[0] == pytest.approx(126.0, abs=1.0)

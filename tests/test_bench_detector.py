@@ -45,6 +45,17 @@ def test_default_centre_beats_the_paper_surface_point_when_crossing(quick_report
     assert 0.6 * OBJECT_RADIUS < surface < 1.1 * OBJECT_RADIUS
 
 
+def test_with_a_spinning_lidar_sweep_compensation_keeps_the_centre_at_the_stamp() -> None:
+    configs = load_configs(["default"])
+    configs["naive"] = {s: c.replace(sweep_compensation=False) for s, c in configs["default"].items()}
+    report = run_benchmark(select_cases(["crossing_1m_2.0"], quick=False), configs, seeds=1, spinning=True)
+    compensated = row(report, "crossing_1m_2.0", "lidar", "default")["position_error_median"]
+    naive = row(report, "crossing_1m_2.0", "lidar", "naive")["position_error_median"]
+    assert compensated < 0.03
+    # The object straight ahead is measured 180 beams x 0.25 ms after the stamp: 9 cm further on at 2 m/s.
+    assert naive == pytest.approx(2.0 * 180 / (360 * 11.0), abs=0.02)
+
+
 def test_default_detects_an_easy_crossing(quick_report) -> None:
     lidar = row(quick_report, "crossing_2m_1.0", "lidar", "default")
     assert lidar["eligible"] > 40  # ~7 s in view at 11 Hz
@@ -186,10 +197,11 @@ def test_resource_figures_are_consistent() -> None:
 def test_same_seed_same_scores() -> None:
     case = select_cases(["crossing_2m_1.0"], quick=False)[0]
     configs = load_configs(["default"])
-    _, _, first = score_case((case, 0, configs))
-    _, _, again = score_case((case, 0, configs))
-    _, _, other = score_case((case, 1, configs))
-    for stream in ("lidar", "camera", "fused"):
-        for name in RECORD.names:  # field by field: NaN fields never compare equal inside a record
-            np.testing.assert_array_equal(first["default"][stream][name], again["default"][stream][name])
-    assert not np.array_equal(first["default"]["lidar"]["estimate_vx"], other["default"]["lidar"]["estimate_vx"])
+    for spinning in (False, True):
+        _, _, first = score_case((case, 0, configs, spinning))
+        _, _, again = score_case((case, 0, configs, spinning))
+        _, _, other = score_case((case, 1, configs, spinning))
+        for stream in ("lidar", "camera", "fused"):
+            for name in RECORD.names:  # field by field: NaN fields never compare equal inside a record
+                np.testing.assert_array_equal(first["default"][stream][name], again["default"][stream][name])
+        assert not np.array_equal(first["default"]["lidar"]["estimate_vx"], other["default"]["lidar"]["estimate_vx"])

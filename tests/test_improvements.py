@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from detector import Bank, BankConfig
-from scenes import driving_scene, room_walls, scan, score_scene
+from scenes import driving_scene, room_walls, scan, score_scene, spinning_crossing_scene
 
 N = 360
 STEP = 2 * math.pi / N
@@ -101,3 +101,31 @@ def test_move_beams_keeps_a_still_object_with_a_flickering_edge_beam_still():
     assert reports(ours.replace(move_beams=0.0), still) > 0.05
     assert reports(ours, still) == 0.0
     assert reports(ours, walking) >= 0.95
+
+
+SPIN = 1 / (N * 11.0)  # a 360-beam lidar turning at 11 Hz: 0.25 ms from beam to beam
+
+
+@pytest.mark.parametrize("speed", [1.0, 2.0])
+def test_sweep_compensation_reports_a_spinning_lidars_objects_at_the_stamp(speed):
+    def score(config, time_increment):
+        b = Bank(config, angle_min=-math.pi, angle_increment=STEP, n_points=N, range_max=8.0,
+                 time_increment=time_increment)
+        return score_scene(b, spinning_crossing_scene(ANGLES, speed=speed, time_increment=SPIN))
+
+    config = BankConfig.lidar(bank_size=6)
+    rate, _, position_error, velocity_error = score(config, SPIN)
+    _, _, naive_position, naive_velocity = score(config.replace(sweep_compensation=False), SPIN)
+    _, _, unaware_position, _ = score(config, 0.0)  # a bank told nothing of the sweep
+    assert rate == 1.0 and position_error < 0.03 and velocity_error < 0.06
+    # Beam 180 (straight ahead) comes 45 ms after the stamp: the walker has gone on by 45 ms x speed.
+    assert naive_position == pytest.approx(speed * 180 * SPIN, abs=0.03) and unaware_position == naive_position
+    assert position_error < 0.5 * naive_position and naive_velocity < 0.1
+
+
+def test_sweep_compensation_is_an_improvement_and_time_increment_is_checked():
+    assert BankConfig.lidar().sweep_compensation and not BankConfig.paper_laserscan().sweep_compensation
+    with pytest.raises(ValueError, match=r"time_increment must be a finite number \(s\), got nan"):
+        Bank(BankConfig.lidar(), angle_min=-math.pi, angle_increment=STEP, n_points=N, time_increment=math.nan)
+    with pytest.raises(TypeError, match="sweep_compensation must be a bool"):
+        BankConfig(sweep_compensation="yes")

@@ -74,6 +74,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--out", type=Path, metavar="DIR",
         help=f"results directory (default {DEFAULT_OUT}; with --quick or --case: {DEFAULT_OUT / PARTIAL_DIR})",
     )
+    parser.add_argument(
+        "--spinning-lidar", action="store_true",
+        help="sweep the lidar's beams over each turn (11 Hz) instead of taking them at once, as a spinning lidar does",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument(
         "--resources", choices=("auto", "yes", "no"), default="auto",
@@ -96,7 +100,10 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or (DEFAULT_OUT / PARTIAL_DIR if args.quick or args.cases else DEFAULT_OUT)
     measure = args.resources == "yes" or (args.resources == "auto" and not args.quick)
     command = command_line(args, seeds, out)
-    report = run_benchmark(cases, configs, seeds=seeds, workers=args.workers, resources=measure, progress=True)
+    report = run_benchmark(
+        cases, configs, seeds=seeds, workers=args.workers, resources=measure, progress=True,
+        spinning=args.spinning_lidar,
+    )
     try:
         written = write_results(report, out, plots=not args.no_plots, command=command)
     except OSError as err:
@@ -118,6 +125,7 @@ def command_line(args: argparse.Namespace, seeds: int, out: Path) -> str:
         parts += ["--case", case]
     for config in args.configs:
         parts += ["--config", config]
+    parts += ["--spinning-lidar"] if args.spinning_lidar else []
     parts += ["--out", str(out)]
     parts += ["--no-plots"] if args.no_plots else []
     parts += [f"--resources={args.resources}"] if args.resources != "auto" else []
@@ -211,16 +219,17 @@ class BenchReport:
 
 def run_benchmark(
     cases: Sequence[Case], configs: Mapping[str, ConfigSet], *, seeds: int = DEFAULT_SEEDS,
-    workers: int = 1, resources: bool = False, progress: bool = False,
+    workers: int = 1, resources: bool = False, progress: bool = False, spinning: bool = False,
 ) -> BenchReport:
     """Simulate every case with every seed, score every configuration, and (optionally) measure the nodes.
 
-    The resource figures use the ``default`` configuration when given, else the first one.
+    With ``spinning`` the lidar sweeps its beams over each turn. The resource
+    figures use the ``default`` configuration when given, else the first one.
     """
     from agents.detector_scoring import STREAMS, summarize
 
     started = time.perf_counter()
-    tasks = [(case, seed, dict(configs)) for case in cases for seed in range(seeds)]
+    tasks = [(case, seed, dict(configs), spinning) for case in cases for seed in range(seeds)]
     records: dict[str, dict[str, dict[str, list]]] = {
         c.name: {label: {s: [None] * seeds for s in STREAMS} for label in configs} for c in cases
     }
@@ -247,13 +256,15 @@ def run_benchmark(
     return BenchReport(list(cases), dict(configs), seeds, records, rows, measured, time.perf_counter() - started)
 
 
-def score_case(task: tuple[Case, int, Mapping[str, ConfigSet]]) -> tuple[str, int, dict[str, dict[str, np.ndarray]]]:
-    """Simulate one case with one seed and score every configuration on the same frames."""
+def score_case(
+    task: tuple[Case, int, Mapping[str, ConfigSet], bool],
+) -> tuple[str, int, dict[str, dict[str, np.ndarray]]]:
+    """Simulate one case with one seed (a spinning lidar or not) and score every configuration on the same frames."""
     from agents.detector_scoring import StreamScorer
     from agents.detector_scoring_cases import Scene
 
-    case, seed, configs = task
-    scene = Scene(case, seed)
+    case, seed, configs, spinning = task
+    scene = Scene(case, seed, spinning)
     geometry = scene.sensor_geometry()
     scorers = {label: StreamScorer(c, geometry, scene.radius) for label, c in configs.items()}
     for frame in scene.frames():

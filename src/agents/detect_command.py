@@ -365,7 +365,7 @@ def _make_bank(config: BankConfig, projection: Mapping[str, object], msg: Sensor
         return Bank(
             config, angle_min=msg.angle_min, angle_increment=msg.angle_increment,
             n_points=msg.ranges.shape[0], range_min=msg.range_min, range_max=msg.range_max,
-            sensor_frame=frame, name=msg.topic,
+            time_increment=msg.time_increment, sensor_frame=frame, name=msg.topic,
         )
     from detector.pointcloud import CloudProjection
 

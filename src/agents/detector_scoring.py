@@ -76,6 +76,8 @@ class SensorGeometry:
     camera_projection: CloudProjection
     camera_range: tuple[float, float]
     rates: Mapping[str, float]
+    lidar_time_increment: float = 0.0
+    """Time between two beams of a spinning lidar (s); 0 when it takes every beam at once."""
 
 
 @dataclass
@@ -103,7 +105,7 @@ class StreamScorer:
             "lidar": Bank(
                 sized["lidar"], angle_min=g.lidar_angle_min, angle_increment=g.lidar_angle_increment,
                 n_points=g.lidar_beams, range_min=g.lidar_range[0], range_max=g.lidar_range[1],
-                sensor_frame="laser", name="lidar",
+                time_increment=g.lidar_time_increment, sensor_frame="laser", name="lidar",
             ),
             "camera": Bank.for_cloud(
                 sized["camera"], projection, range_min=g.camera_range[0], range_max=g.camera_range[1],

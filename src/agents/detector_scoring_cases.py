@@ -6,13 +6,15 @@ robot's start). The room is built here, per case, so that walls stand about
 walls close behind; shadows on them are part of what is scored). The robot
 holds still, or drives forward at 0.5 m/s in ``moving_sensor``. The lidar
 (360 beams, 11 Hz, 1 cm range noise) and the depth camera (87 degrees, 18 Hz)
-sample the pymunk world at their own stamps, each with a random phase.
+sample the pymunk world at their own stamps, each with a random phase. With
+``spinning``, the lidar sweeps its beams over each turn (``LidarConfig.rotating``)
+and a scan comes once its last beam is taken, stamped at its first.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Iterator, Literal
 
 import numpy as np
@@ -22,6 +24,8 @@ from detector.pointcloud import CloudProjection
 
 if TYPE_CHECKING:
     from mof_env.behaviours import Leg
+    from mof_env.lidar import Sweep
+    from mof_env.obstacles import DynamicShapes
     from mof_env.maps import StaticMap
     from mof_env.obstacles import ObstacleSpec
     from mof_env.paper_cases import PaperCaseParams
@@ -115,7 +119,7 @@ class Frame:
 class Scene:
     """The pymunk world, sensors and schedules of one case and seed."""
 
-    def __init__(self, case: Case, seed: int) -> None:
+    def __init__(self, case: Case, seed: int, spinning: bool = False) -> None:
         from mof_env.camera import CameraConfig, DepthCamera
         from mof_env.lidar import Lidar, LidarConfig
         from mof_env.obstacles import Obstacles
@@ -135,7 +139,7 @@ class Scene:
         static_map = _room(spec, self.start, self.duration)
         obstacles = Obstacles([spec], None, self.rng, self.duration, static_map, PHYSICS_DT, robot.radius)
         self.world = World(static_map, robot, self.start, obstacles, PHYSICS_DT)
-        self.lidar = Lidar(LidarConfig(), static_map)
+        self.lidar = Lidar(LidarConfig(rotating=spinning), static_map)
         self.camera = DepthCamera(CameraConfig(enabled=True), static_map, obstacles.heights)
         self.rates = {"lidar": self.lidar.config.rate, "camera": self.camera.config.rate}
         self.phase = {s: float(self.rng.uniform(0.0, 1.0 / self.rates[s])) for s in SOURCES}
@@ -151,13 +155,14 @@ class Scene:
         )
         return SensorGeometry(
             lidar.angle_min, lidar.angle_increment, lidar.n_beams, (lidar.range_min, lidar.range_max),
-            projection, (camera.range_min, camera.range_max), dict(self.rates),
+            projection, (camera.range_min, camera.range_max), dict(self.rates), lidar.time_increment,
         )
 
     def frames(self) -> Iterator[Frame]:
-        """Step the world and yield every sensor frame in stamp order."""
+        """Step the world and yield every sensor frame: in stamp order, a spinning lidar's once swept."""
         count = {s: 0 for s in SOURCES}
         world = self.world
+        sweeps: list[tuple[Sweep, Frame]] = []
         while world.time < self.duration - 1e-9:
             world.step(self.command)
             # Stamps due within the step just taken: the world interpolates poses inside its last step.
@@ -167,9 +172,33 @@ class Scene:
                     count[s] += 1
                     due.append((stamp, s))
             for stamp, s in sorted(due):
-                yield self._frame(s, stamp)
+                frame = self._frame(s, stamp)
+                if s == "lidar" and self.lidar.config.rotating:
+                    sweeps.append((self.lidar.sweep(stamp, frame.poses["map"]), frame))
+                else:
+                    yield frame
+            pending = []
+            for sweep, frame in sweeps:
+                while sweep.next_time <= world.time + 1e-9:
+                    t = sweep.next_time
+                    self.lidar.cast_slice(sweep, self._sensor_map("lidar", t), self._shapes(t))
+                if sweep.complete:
+                    yield replace(frame, data=self.lidar.finish(sweep, self.rng).ranges)
+                else:
+                    pending.append((sweep, frame))
+            sweeps = pending
+
+    def _sensor_map(self, source: Source, t: float) -> Pose2D:
+        from mof_env.geometry import compose
+
+        return compose(self.world.robot_pose_at(t), self.mounts[source])
+
+    def _shapes(self, t: float) -> DynamicShapes:
+        positions, _, headings = self.world.obstacle_state(t)
+        return self.world.obstacles.shapes(positions, headings)
 
     def _frame(self, source: Source, stamp: float) -> Frame:
+        """The frame of ``source`` at ``stamp``; a spinning lidar's without its ranges, which its sweep gives."""
         from mof_env.geometry import compose, relative
 
         world = self.world
@@ -180,7 +209,8 @@ class Scene:
         sensor_map = compose(robot_map, mount)
         poses = {"base_link": mount, "odom": compose(relative(self.start, robot_map), mount), "map": sensor_map}
         if source == "lidar":
-            data = self.lidar.scan(stamp, sensor_map, shapes, self.rng).ranges
+            spinning = self.lidar.config.rotating
+            data = np.empty(0) if spinning else self.lidar.scan(stamp, sensor_map, shapes, self.rng).ranges
             fov = 2 * math.pi
         else:
             data = self.camera.capture(stamp, sensor_map, shapes, self.rng).points

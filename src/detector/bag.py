@@ -47,7 +47,7 @@ class BagTopic:
 
 @dataclass(frozen=True)
 class ScanMessage:
-    """One LaserScan: header stamp (s), frame, beam geometry (rad, m) and ranges (m)."""
+    """One LaserScan: header stamp (s), frame, beam geometry (rad, m), ranges (m) and the time between beams (s)."""
 
     topic: str
     stamp: float
@@ -57,6 +57,7 @@ class ScanMessage:
     range_min: float
     range_max: float
     ranges: np.ndarray
+    time_increment: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -209,6 +210,7 @@ def _convert(topic: str, msgtype: str, msg: Any, record_ns: int) -> SensorMessag
             range_min=float(msg.range_min),
             range_max=float(msg.range_max),
             ranges=np.array(msg.ranges, dtype=np.float64),
+            time_increment=float(msg.time_increment),
         )
     from detector.pointcloud import points_from_pointcloud2
 

@@ -67,6 +67,11 @@ class Bank:
         Beam ``i`` points at ``angle_min + i * angle_increment`` (rad, CCW).
     range_min, range_max:
         The sensor's limits; readings outside them are no return, as in ROS.
+    time_increment:
+        Time (s) from one beam to the next of a spinning sensor (LaserScan's
+        ``time_increment``: beam ``i`` taken at ``stamp + i * time_increment``,
+        negative when the last beam comes first); 0 for a sensor that takes
+        all its beams at once.
     sensor_frame:
         Name of the sensor's own frame (the frame of the top-level vectors).
     name:
@@ -87,6 +92,7 @@ class Bank:
         n_points: int,
         range_min: float = 0.0,
         range_max: float = math.inf,
+        time_increment: float = 0.0,
         sensor_frame: str = "sensor",
         name: str = "bank",
         frames: Sequence[str] = DEFAULT_FRAMES,
@@ -100,8 +106,11 @@ class Bank:
             raise ValueError(f"need 0 <= range_min < range_max, got {range_min} and {range_max}")
         if sensor_frame in frames:
             raise ValueError(f"sensor_frame {sensor_frame!r} must differ from the requested frames {list(frames)}")
+        if not math.isfinite(time_increment):
+            raise ValueError(f"time_increment must be a finite number (s), got {time_increment!r}")
         self.range_min = float(range_min)
         self.range_max = float(range_max)
+        self.time_increment = float(time_increment)
         self.sensor_frame = sensor_frame
         self.name = name
         self.frames = tuple(frames)
@@ -377,6 +386,8 @@ class Bank:
         confidence: np.ndarray | None = None,
     ) -> MovingObjectArray:
         """The MovingObjectArray of the objects whose rows (see :mod:`detector.reporting`) make ``table``."""
+        if self.time_increment != 0 and self.config.sweep_compensation:
+            table = self._at_stamps(table)
         frames = TableFrames(table, names, FIXED_COLUMNS, FRAME_COLUMNS)
         columns = table.T  # a row of the transpose is a column of the table, and the cheapest view to make
         return MovingObjectArray(
@@ -399,6 +410,26 @@ class Bank:
             beams=table[:, rep.BEAM_BEGIN : rep.BEAM_END + 1].astype(np.intp),
             transform_ok=transform_ok,
         )
+
+    def _at_stamps(self, table: np.ndarray) -> np.ndarray:
+        """``table`` with each object's positions taken back from when its beams were taken to the scans' stamps.
+
+        An object seen around beam ``i`` of the newest scan was measured ``i * time_increment`` after its
+        stamp: its positions and closest points go back along its velocities by that much, and its old
+        position by the same for the oldest scan. (Velocities stay displacements over the stamps' interval:
+        the measurements' own interval differs from it by the beams the object crossed, ~1 % at 1 rad/s.)
+        """
+        g, col = self.geometry, FIXED_COLUMNS
+        new_beam, _ = g.beam_of(np.arctan2(table[:, col + 1], table[:, col]))
+        old_beam, _ = g.beam_of(np.arctan2(table[:, rep.OLD_Y], table[:, rep.OLD_X]))
+        new_delay, old_delay = (new_beam * self.time_increment)[:, None], (old_beam * self.time_increment)[:, None]
+        out = table.copy()
+        for start in range(col, table.shape[1], FRAME_COLUMNS):
+            shift = table[:, start + 2 : start + 4] * new_delay
+            out[:, start : start + 2] -= shift
+            out[:, start + 4 : start + 6] -= shift
+        out[:, rep.OLD_X : rep.OLD_Y + 1] -= table[:, col + 2 : col + 4] * old_delay  # in the sensor frame
+        return out
 
     def _with_user_confidence(
         self, table: np.ndarray, names: list[str], stamp: float, stamp_old: float, transform_ok: bool

@@ -62,6 +62,9 @@ class BankConfig:
     """Seed tracking in older scans where the sensor's own motion moved the object."""
     predictive_seeding: bool = False
     """Seed each older scan by extrapolating the object's motion between the newer levels."""
+    sweep_compensation: bool = False
+    """A spinning sensor takes beam ``i`` at ``stamp + i * time_increment`` (the bank's ``time_increment``):
+    report each object's position at the stamp, not where it was when its beams were taken."""
     static_tolerance: float = 0.06
     """Shadow suppression: a beam whose range changed less than this is static."""
     static_fraction: float = 0.6
@@ -94,7 +97,7 @@ class BankConfig:
                 f"position_estimate must be 'surface' or 'centre', got {self.position_estimate!r}"
             )
         _check_range("radius_max", self.radius_max, 0.0, math.inf, low_open=True)
-        for flag in ("shadow_suppression", "ego_compensation", "predictive_seeding"):
+        for flag in ("shadow_suppression", "ego_compensation", "predictive_seeding", "sweep_compensation"):
             if not isinstance(getattr(self, flag), bool):
                 raise TypeError(f"{flag} must be a bool, got {getattr(self, flag)!r}")
         _check_range("static_tolerance", self.static_tolerance, 0.0, math.inf, low_open=True)
@@ -167,6 +170,7 @@ _IMPROVEMENTS: dict[str, Any] = dict(
     shadow_suppression=True,
     ego_compensation=True,
     predictive_seeding=True,
+    sweep_compensation=True,
 )
 
 

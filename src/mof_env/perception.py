@@ -119,7 +119,8 @@ class Perception:
             self.banks["lidar"] = Bank(
                 _sized(bank_config(config.lidar_bank, "lidar"), lidar.rate),
                 angle_min=lidar.angle_min, angle_increment=lidar.angle_increment, n_points=lidar.n_beams,
-                range_min=lidar.range_min, range_max=lidar.range_max, sensor_frame="laser", name="lidar",
+                range_min=lidar.range_min, range_max=lidar.range_max, time_increment=lidar.time_increment,
+                sensor_frame="laser", name="lidar",
             )
             self.mounts["lidar"] = lidar.mount
         if camera is not None:
