@@ -16,13 +16,13 @@ def ray_circle(origin: np.ndarray, directions: np.ndarray, centre: np.ndarray, r
 
 
 def ray_segment(origin: np.ndarray, directions: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance along each unit direction to the segment a-b; +inf on a miss."""
+    """Distance along each unit direction to the segment a-b; +inf on a miss. ``origin``: (2,), or (n, 2), one per ray."""
     e = b - a
     denom = directions[:, 0] * e[1] - directions[:, 1] * e[0]
     w = a - origin
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[0] * e[1] - w[1] * e[0]) / denom
-        u = (w[0] * directions[:, 1] - w[1] * directions[:, 0]) / denom
+        t = (w[..., 0] * e[1] - w[..., 1] * e[0]) / denom
+        u = (w[..., 0] * directions[:, 1] - w[..., 1] * directions[:, 0]) / denom
     hit = (np.abs(denom) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
     return np.where(hit, t, np.inf)
 
@@ -88,26 +88,32 @@ def driving_scene(
 
 def spinning_crossing_scene(
     angles: np.ndarray, *, speed: float, distance: float = 3.0, rate: float = 11.0, scans: int = 20,
-    time_increment: float = 0.0,
+    time_increment: float = 0.0, sensor_speed: float = 0.0, yaw_rate: float = 0.0,
 ):
-    """A still sensor whose beam ``i`` is taken ``i * time_increment`` after each stamp; a walker (r 0.3 m)
-    crossing at ``distance`` m ahead along +y at ``speed``, in a walled room.
+    """A sensor whose beam ``i`` is taken ``i * time_increment`` after each stamp, from where the sensor is
+    then: it drives along +x at ``sensor_speed`` turning at ``yaw_rate``. A walker (r 0.3 m) crosses
+    ``distance`` m ahead of its start along +y at ``speed``, in a walled room.
 
-    Yields ``(t, ranges, pose, people, velocities, seen)`` as :func:`driving_scene`, the truth at the stamps.
+    Yields ``(t, ranges, pose, people, velocities, seen)`` as :func:`driving_scene`, pose and truth at the stamps.
     """
     walls = room_walls(6.0, 4.0)
-    directions = np.stack((np.cos(angles), np.sin(angles)), axis=1)
     velocity = np.array([[0.0, speed]])
     start = np.array([distance, -1.5])
+    pose_at = lambda t: (sensor_speed * t, 0.0, yaw_rate * t)  # noqa: E731
     for k in range(scans):
         t = k / rate
-        centres = start + velocity * (t + time_increment * np.arange(len(angles)))[:, None]  # at each beam's time
-        b = -np.sum(directions * centres, axis=1)
-        disc = b * b - (np.sum(centres * centres, axis=1) - 0.09)
-        near = -b - np.sqrt(np.maximum(disc, 0.0))
+        times = t + time_increment * np.arange(len(angles))  # each beam's
+        origins = np.column_stack((sensor_speed * times, np.zeros_like(times)))
+        directions = np.stack((np.cos(angles + yaw_rate * times), np.sin(angles + yaw_rate * times)), axis=1)
+        offsets = start + velocity * times[:, None] - origins  # the walker's centre from each beam's origin
+        b = np.sum(directions * offsets, axis=1)
+        disc = b * b - (np.sum(offsets * offsets, axis=1) - 0.09)
+        near = b - np.sqrt(np.maximum(disc, 0.0))
         walker = np.where((disc >= 0) & (near > 0), near, np.inf)
-        ranges = np.minimum(walker, scan(angles, walls=walls))
-        yield t, ranges, (0.0, 0.0, 0.0), (start + velocity * t), velocity, [bool(np.isfinite(walker).any())]
+        ranges = walker
+        for a, c in walls:
+            ranges = np.minimum(ranges, ray_segment(origins, directions, a, c))
+        yield t, ranges, pose_at(t), start + velocity * t, velocity, [bool(np.isfinite(walker).any())]
 
 
 def score_scene(bank, scene, gate: float = 0.5) -> tuple[float, float, float, float]:

@@ -106,26 +106,60 @@ def test_move_beams_keeps_a_still_object_with_a_flickering_edge_beam_still():
 SPIN = 1 / (N * 11.0)  # a 360-beam lidar turning at 11 Hz: 0.25 ms from beam to beam
 
 
+def score_spinning(config, time_increment, *, speed, **scene):
+    """Detection rate and median position and velocity errors of a bank told ``time_increment``."""
+    b = Bank(config, angle_min=-math.pi, angle_increment=STEP, n_points=N, range_max=8.0,
+             time_increment=time_increment)
+    rate, _, position, velocity = score_scene(b, spinning_crossing_scene(ANGLES, speed=speed, time_increment=SPIN, **scene))
+    return rate, position, velocity
+
+
 @pytest.mark.parametrize("speed", [1.0, 2.0])
 def test_sweep_compensation_reports_a_spinning_lidars_objects_at_the_stamp(speed):
-    def score(config, time_increment):
-        b = Bank(config, angle_min=-math.pi, angle_increment=STEP, n_points=N, range_max=8.0,
-                 time_increment=time_increment)
-        return score_scene(b, spinning_crossing_scene(ANGLES, speed=speed, time_increment=SPIN))
-
     config = BankConfig.lidar(bank_size=6)
-    rate, _, position_error, velocity_error = score(config, SPIN)
-    _, _, naive_position, naive_velocity = score(config.replace(sweep_compensation=False), SPIN)
-    _, _, unaware_position, _ = score(config, 0.0)  # a bank told nothing of the sweep
+    rate, position_error, velocity_error = score_spinning(config, SPIN, speed=speed)
+    _, naive_position, naive_velocity = score_spinning(config.replace(sweep_compensation=False), SPIN, speed=speed)
     assert rate == 1.0 and position_error < 0.03 and velocity_error < 0.06
     # Beam 180 (straight ahead) comes 45 ms after the stamp: the walker has gone on by 45 ms x speed.
-    assert naive_position == pytest.approx(speed * 180 * SPIN, abs=0.03) and unaware_position == naive_position
+    assert naive_position == pytest.approx(speed * 180 * SPIN, abs=0.03)
     assert position_error < 0.5 * naive_position and naive_velocity < 0.1
+
+
+def test_sweep_compensation_on_a_driving_turning_sensor():
+    config, motion = BankConfig.lidar(bank_size=6), {"speed": 2.0, "sensor_speed": 0.5, "yaw_rate": 0.5}
+    rate, position_error, velocity_error = score_spinning(config, SPIN, **motion)
+    _, naive_position, _ = score_spinning(config.replace(sweep_compensation=False), SPIN, **motion)
+    # The posed frames place the sensor-frame correction with the stamp's pose: shifting each frame by its own
+    # velocity instead would leave the sensor's motion during the sweep in them (0.065 m here).
+    assert rate == 1.0 and position_error < 0.03 and velocity_error < 0.1
+    assert position_error < 0.5 * naive_position
+
+
+def test_a_scan_may_give_its_own_time_increment():
+    scene = list(spinning_crossing_scene(ANGLES, speed=2.0))  # beams taken at once
+    still, told = bank(BankConfig.lidar(bank_size=6)), Bank(
+        BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=STEP, n_points=N, range_max=8.0,
+        time_increment=SPIN,
+    )
+    reports = 0
+    for t, ranges, pose, *_ in scene:
+        a, b = still.add_scan(t, ranges, {"map": pose}), told.add_scan(t, ranges, {"map": pose}, time_increment=0.0)
+        assert len(a) == len(b)
+        if len(a):
+            assert np.array_equal(a.frames["map"].positions, b.frames["map"].positions)
+            reports += 1
+    assert reports > 10
 
 
 def test_sweep_compensation_is_an_improvement_and_time_increment_is_checked():
     assert BankConfig.lidar().sweep_compensation and not BankConfig.paper_laserscan().sweep_compensation
-    with pytest.raises(ValueError, match=r"time_increment must be a finite number \(s\), got nan"):
-        Bank(BankConfig.lidar(), angle_min=-math.pi, angle_increment=STEP, n_points=N, time_increment=math.nan)
+    make = lambda ti: Bank(BankConfig.lidar(), angle_min=-math.pi, angle_increment=STEP, n_points=N,  # noqa: E731
+                           time_increment=ti)
+    with pytest.raises(ValueError, match=r"time_increment must be a finite number \(s\) .* got nan"):
+        make(math.nan)
+    with pytest.raises(ValueError, match=r"at most 1 s \(LaserScan's time_increment, not its scan_time\), got 0.1"):
+        make(0.1)
+    with pytest.raises(TypeError, match="time_increment must be a number of seconds, got 'fast'"):
+        make(SPIN).add_scan(0.0, np.full(N, 2.0), time_increment="fast")
     with pytest.raises(TypeError, match="sweep_compensation must be a bool"):
         BankConfig(sweep_compensation="yes")

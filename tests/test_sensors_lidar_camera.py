@@ -78,8 +78,8 @@ def test_lidar_config_rejects_bad_values():
         LidarConfig(dropout=1.5)
     with pytest.raises(ValueError, match="lidar.mount"):
         LidarConfig(mount=(0.0, 0.0))
-    with pytest.raises(ValueError, match=r"lidar.sweep_slices must lie in \[1, 360\]"):
-        LidarConfig(rotating=True, sweep_slices=361)
+    with pytest.raises(ValueError, match=r"lidar.sweep_slices must lie in \[1, 100000\]"):
+        LidarConfig(rotating=True, sweep_slices=0)
     with pytest.raises(TypeError, match="lidar.rotating must be a bool"):
         LidarConfig(rotating=1)
 
@@ -134,6 +134,11 @@ def test_a_rotating_lidar_on_a_moving_robot_sees_the_walls_from_each_slices_pose
     sweep = sliced.sweep(stamp, pose_at(stamp))
     with pytest.raises(RuntimeError, match="24 slices left to cast"):
         sliced.finish(sweep, np.random.default_rng(0))
+
+
+def test_a_sweep_has_at_most_one_slice_per_beam():
+    assert LidarConfig(n_beams=16).slices == ((0, 16),)  # not rotating: one slice, whatever sweep_slices says
+    assert LidarConfig(n_beams=16, rotating=True).slices == tuple((i, i + 1) for i in range(16))
 
 
 def test_a_still_rotating_lidar_gives_the_instant_scan():

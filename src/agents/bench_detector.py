@@ -35,6 +35,7 @@ BUILT_IN = ("paper", "default")
 DEFAULT_SEEDS = 5
 DEFAULT_OUT = Path("benchmarks/results")
 PARTIAL_DIR = "partial"
+SPINNING_DIR = "detector_spinning"
 """Where runs of a subset go by default, so that they never overwrite the full results."""
 CONFIG_FILE_KEYS = ("base", "lidar", "camera")
 
@@ -72,7 +73,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--out", type=Path, metavar="DIR",
-        help=f"results directory (default {DEFAULT_OUT}; with --quick or --case: {DEFAULT_OUT / PARTIAL_DIR})",
+        help=(
+            f"results directory (default {DEFAULT_OUT}, with --spinning-lidar {DEFAULT_OUT / SPINNING_DIR}; "
+            f"with --quick or --case: its {PARTIAL_DIR}/)"
+        ),
     )
     parser.add_argument(
         "--spinning-lidar", action="store_true",
@@ -97,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"mof bench detector: error: {err}", file=sys.stderr)
         return 1
     seeds = args.seeds or (1 if args.quick else DEFAULT_SEEDS)
-    out = args.out or (DEFAULT_OUT / PARTIAL_DIR if args.quick or args.cases else DEFAULT_OUT)
+    full_out = DEFAULT_OUT / SPINNING_DIR if args.spinning_lidar else DEFAULT_OUT
+    out = args.out or (full_out / PARTIAL_DIR if args.quick or args.cases else full_out)
     measure = args.resources == "yes" or (args.resources == "auto" and not args.quick)
     command = command_line(args, seeds, out)
     report = run_benchmark(

@@ -8,7 +8,7 @@ holds still, or drives forward at 0.5 m/s in ``moving_sensor``. The lidar
 (360 beams, 11 Hz, 1 cm range noise) and the depth camera (87 degrees, 18 Hz)
 sample the pymunk world at their own stamps, each with a random phase. With
 ``spinning``, the lidar sweeps its beams over each turn (``LidarConfig.rotating``)
-and a scan comes once its last beam is taken, stamped at its first.
+and a scan comes once its last slice is cast, stamped at its first beam.
 """
 
 from __future__ import annotations

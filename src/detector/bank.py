@@ -44,12 +44,16 @@ class _Slot:
     parent: np.ndarray
     rows: np.ndarray
     """(F, 4) rows of x, y, cos yaw, sin yaw of ``poses``, in their order."""
+    time_increment: float
+    """Time (s) from one beam of the scan to the next."""
 
     @classmethod
-    def make(cls, stamp: float, segments: Segments, poses: dict[str, Pose2D], parent: np.ndarray) -> _Slot:
+    def make(
+        cls, stamp: float, segments: Segments, poses: dict[str, Pose2D], parent: np.ndarray, time_increment: float
+    ) -> _Slot:
         """The slot of a scan, with its pose rows."""
         rows = np.array([(x, y, math.cos(yaw), math.sin(yaw)) for x, y, yaw in poses.values()]) if poses else _NO_POSES
-        return cls(stamp, segments, poses, parent, rows)
+        return cls(stamp, segments, poses, parent, rows, time_increment)
 
     def pose_rows(self, index: list[int] | None) -> np.ndarray:
         """The rows of the poses at ``index`` (``None``: all, in their order)."""
@@ -71,7 +75,7 @@ class Bank:
         Time (s) from one beam to the next of a spinning sensor (LaserScan's
         ``time_increment``: beam ``i`` taken at ``stamp + i * time_increment``,
         negative when the last beam comes first); 0 for a sensor that takes
-        all its beams at once.
+        all its beams at once. A scan may give its own (:meth:`add_scan`).
     sensor_frame:
         Name of the sensor's own frame (the frame of the top-level vectors).
     name:
@@ -106,11 +110,9 @@ class Bank:
             raise ValueError(f"need 0 <= range_min < range_max, got {range_min} and {range_max}")
         if sensor_frame in frames:
             raise ValueError(f"sensor_frame {sensor_frame!r} must differ from the requested frames {list(frames)}")
-        if not math.isfinite(time_increment):
-            raise ValueError(f"time_increment must be a finite number (s), got {time_increment!r}")
         self.range_min = float(range_min)
         self.range_max = float(range_max)
-        self.time_increment = float(time_increment)
+        self.time_increment = _checked_time_increment(time_increment, n_points)
         self.sensor_frame = sensor_frame
         self.name = name
         self.frames = tuple(frames)
@@ -185,7 +187,8 @@ class Bank:
         )
 
     def add_laserscan(self, scan: Any, poses: Mapping[str, Sequence[float]] | None = None) -> MovingObjectArray:
-        """Add a LaserScan-like record (``stamp``, ``angle_min``, ``angle_increment``, ``ranges``).
+        """Add a LaserScan-like record (``stamp``, ``angle_min``, ``angle_increment``, ``ranges``, and
+        ``time_increment`` if it has one).
 
         A record whose geometry differs from the bank's raises ``ValueError``.
         """
@@ -197,7 +200,7 @@ class Bank:
                 f"angle_increment={scan.angle_increment}, {ranges.shape[0]} beams; the bank has "
                 f"angle_min={g.angle_min}, angle_increment={g.angle_increment}, {g.n_points} beams"
             )
-        return self.add_scan(scan.stamp, ranges, poses)
+        return self.add_scan(scan.stamp, ranges, poses, getattr(scan, "time_increment", None))
 
     def add_cloud(
         self, stamp: float, points: np.ndarray, poses: Mapping[str, Sequence[float]] | None = None
@@ -221,16 +224,21 @@ class Bank:
         stamp: float,
         ranges: np.ndarray | Sequence[float],
         poses: Mapping[str, Sequence[float]] | None = None,
+        time_increment: float | None = None,
     ) -> MovingObjectArray:
         """Add one scan and report the moving objects found (an empty array until the bank is full).
 
         ``ranges``: ``n_points`` ranges (m); NaN, +-inf and readings outside
         ``[range_min, range_max]`` are no return; negative readings raise.
         ``poses``: the sensor's ``(x, y, yaw)`` in named frames at ``stamp``.
-        ``stamp`` must be later than the previous scan's.
+        ``stamp`` must be later than the previous scan's. ``time_increment``:
+        this scan's time between beams (s); ``None``: the bank's.
         """
         stamp = _checked_stamp(stamp)
         self._check_stamp(stamp)
+        spin = self.time_increment if time_increment is None else _checked_time_increment(
+            time_increment, self.geometry.n_points
+        )
         r = self._checked_ranges(ranges)
         pose_map = validate_poses(poses)
         if self.config.alpha < 1.0 and self._slots:
@@ -243,7 +251,7 @@ class Bank:
             dist_min=self._dist_min, dist_max=self._dist_max, edge_max=cfg.th_edge_max,
             pts_min=cfg.th_pts_min, width_max=cfg.th_width_max, dist_delta_max=cfg.th_dist_delta_max,
         )
-        self._slots.append(_Slot.make(stamp, segments, pose_map, parent))
+        self._slots.append(_Slot.make(stamp, segments, pose_map, parent, spin))
         if self._links is not None:
             self._keep_links(self._count, parent)
         self._count += 1
@@ -345,6 +353,9 @@ class Bank:
             if type(confidence_fn) is PaperConfidence:  # tracking, rows, Eq. 1 and the threshold in one call
                 terms = PaperConfidence.terms(cfg, dt, transform_ok)
                 table, confidence = scored_rows(*terms, cfg.th_conf_min, *ring, *data)
+                if self._sweeps(newest, oldest):
+                    table, still_moving = self._at_stamps(table, newest, oldest, new_poses, world, dt)
+                    table, confidence = table[still_moving], confidence[still_moving]
                 if not len(table):
                     return self._empty()
                 return self._array(table, names, newest.stamp, oldest.stamp, transform_ok, confidence)
@@ -360,6 +371,9 @@ class Bank:
                 new_table, old_table, runs.tolist(), old_runs[runs].tolist(), new_r, old_r, self._cos, self._sin,
                 new_poses.tolist(), old_poses.tolist(), world, dt, *motion, *self._thresholds,
             )
+        if self._sweeps(newest, oldest):
+            table, still_moving = self._at_stamps(table, newest, oldest, new_poses, world, dt)
+            table = table[still_moving]
         if not len(table):
             return self._empty()
         batch = getattr(confidence_fn, "batch", None)
@@ -386,8 +400,6 @@ class Bank:
         confidence: np.ndarray | None = None,
     ) -> MovingObjectArray:
         """The MovingObjectArray of the objects whose rows (see :mod:`detector.reporting`) make ``table``."""
-        if self.time_increment != 0 and self.config.sweep_compensation:
-            table = self._at_stamps(table)
         frames = TableFrames(table, names, FIXED_COLUMNS, FRAME_COLUMNS)
         columns = table.T  # a row of the transpose is a column of the table, and the cheapest view to make
         return MovingObjectArray(
@@ -411,25 +423,41 @@ class Bank:
             transform_ok=transform_ok,
         )
 
-    def _at_stamps(self, table: np.ndarray) -> np.ndarray:
-        """``table`` with each object's positions taken back from when its beams were taken to the scans' stamps.
+    def _sweeps(self, newest: _Slot, oldest: _Slot) -> bool:
+        """Whether the report takes the objects' states from their beams' times to the stamps."""
+        return self.config.sweep_compensation and (newest.time_increment != 0 or oldest.time_increment != 0)
 
-        An object seen around beam ``i`` of the newest scan was measured ``i * time_increment`` after its
-        stamp: its positions and closest points go back along its velocities by that much, and its old
-        position by the same for the oldest scan. (Velocities stay displacements over the stamps' interval:
-        the measurements' own interval differs from it by the beams the object crossed, ~1 % at 1 rad/s.)
+    def _at_stamps(
+        self, table: np.ndarray, newest: _Slot, oldest: _Slot, new_poses: np.ndarray, world: int, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``table`` with each object's state taken from when its beams were taken to the scans' stamps,
+        and which of its rows still move at ``th_speed_min``.
+
+        An object around beam ``i`` of a scan was measured ``i * time_increment`` after its stamp. Its
+        velocities span the two measurements' interval, ``dt`` plus the newest delay minus the oldest (at
+        least ``dt / 2``: a run crossing from the last beam to the first mixes both ends of a turn); its
+        sensor-frame positions go back along the sensor-frame velocity, to where it was relative to the
+        sensor at the stamps, and the posed frames place the newest with the stamp's poses (``new_poses``,
+        rows of x, y, cos, sin). Closest points, ranges and angles stay as measured.
         """
         g, col = self.geometry, FIXED_COLUMNS
         new_beam, _ = g.beam_of(np.arctan2(table[:, col + 1], table[:, col]))
         old_beam, _ = g.beam_of(np.arctan2(table[:, rep.OLD_Y], table[:, rep.OLD_X]))
-        new_delay, old_delay = (new_beam * self.time_increment)[:, None], (old_beam * self.time_increment)[:, None]
+        new_delay, old_delay = new_beam * newest.time_increment, old_beam * oldest.time_increment
+        scale = dt / np.maximum(dt + new_delay - old_delay, 0.5 * dt)
         out = table.copy()
         for start in range(col, table.shape[1], FRAME_COLUMNS):
-            shift = table[:, start + 2 : start + 4] * new_delay
-            out[:, start : start + 2] -= shift
-            out[:, start + 4 : start + 6] -= shift
-        out[:, rep.OLD_X : rep.OLD_Y + 1] -= table[:, col + 2 : col + 4] * old_delay  # in the sensor frame
-        return out
+            out[:, start + 2 : start + 4] *= scale[:, None]
+        velocity = out[:, col + 2 : col + 4]
+        shift = velocity * new_delay[:, None]
+        out[:, col : col + 2] -= shift
+        for f, (_, _, c, s) in enumerate(new_poses):
+            start = col + FRAME_COLUMNS * (f + 1)
+            out[:, start] -= c * shift[:, 0] - s * shift[:, 1]
+            out[:, start + 1] -= s * shift[:, 0] + c * shift[:, 1]
+        out[:, rep.OLD_X : rep.OLD_Y + 1] -= velocity * old_delay[:, None]
+        motion = col + FRAME_COLUMNS * (world + 1)  # the world-fixed frame, or the sensor's (world = -1)
+        return out, np.hypot(out[:, motion + 2], out[:, motion + 3]) >= self.config.th_speed_min
 
     def _with_user_confidence(
         self, table: np.ndarray, names: list[str], stamp: float, stamp_old: float, transform_ok: bool
@@ -482,6 +510,18 @@ def _checked_geometry(angle_min: float, angle_increment: float, n_points: int) -
             f"{n_points} beams of {angle_increment} rad cover more than a full turn; check angle_increment"
         )
     return ScanGeometry(float(angle_min), float(angle_increment), int(n_points))
+
+
+def _checked_time_increment(value: Any, n_points: int) -> float:
+    """A time between beams (s): a finite number whose sweep over ``n_points`` beams lasts at most 1 s."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"time_increment must be a number of seconds, got {value!r}")
+    if not (math.isfinite(value) and abs(value) * n_points <= 1.0):
+        raise ValueError(
+            f"time_increment must be a finite number (s) whose sweep over the {n_points} beams lasts at most 1 s "
+            f"(LaserScan's time_increment, not its scan_time), got {value!r}"
+        )
+    return float(value)
 
 
 def _checked_stamp(stamp: float) -> float:

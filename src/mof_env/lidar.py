@@ -39,8 +39,8 @@ class LidarConfig:
     ``i * time_increment`` after the scan's stamp, from the robot's pose then and of the world as it is then.
     False takes every beam at the stamp."""
     sweep_slices: int = 24
-    """With ``rotating``: the sweep is cast in this many slices of consecutive beams, each at the time of its
-    middle beam (within a slice, a shape at speed v is off by at most v * slice time / 2)."""
+    """With ``rotating``: the sweep is cast in this many slices of consecutive beams (at most one per beam),
+    each at the time of its middle beam (within a slice, a shape at speed v is off by at most v * slice time / 2)."""
 
     def __post_init__(self) -> None:
         check_bool("lidar.enabled", self.enabled)
@@ -56,7 +56,7 @@ class LidarConfig:
         check_number("lidar.dropout", self.dropout, 0.0, 1.0)
         check_mount("lidar.mount", self.mount, 3)
         check_bool("lidar.rotating", self.rotating)
-        check_int("lidar.sweep_slices", self.sweep_slices, 1, self.n_beams)
+        check_int("lidar.sweep_slices", self.sweep_slices, 1, 100_000)
 
     @property
     def full_circle(self) -> bool:
@@ -81,7 +81,7 @@ class LidarConfig:
         """The beams [first, end) cast together: all of them, or ``sweep_slices`` runs when ``rotating``."""
         if not self.rotating:
             return ((0, self.n_beams),)
-        edges = np.linspace(0, self.n_beams, self.sweep_slices + 1).round().astype(int).tolist()
+        edges = np.linspace(0, self.n_beams, min(self.sweep_slices, self.n_beams) + 1).round().astype(int).tolist()
         return tuple(zip(edges[:-1], edges[1:]))
 
 

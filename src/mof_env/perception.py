@@ -146,7 +146,8 @@ class Perception:
 
     def add_scan(self, scan: Scan, robot_map: Pose, robot_odom: Pose) -> MovingObjectArray:
         """Run the lidar bank on ``scan``; robot poses at the scan's stamp."""
-        array = self.banks["lidar"].add_scan(scan.stamp, scan.ranges, self._poses("lidar", robot_map, robot_odom))
+        poses = self._poses("lidar", robot_map, robot_odom)
+        array = self.banks["lidar"].add_scan(scan.stamp, scan.ranges, poses, scan.time_increment)
         return self._keep("lidar", array)
 
     def add_cloud(self, cloud: Cloud, robot_map: Pose, robot_odom: Pose) -> MovingObjectArray:
