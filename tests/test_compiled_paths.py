@@ -68,7 +68,8 @@ def test_link_loop_matches_the_array_version(seed):
     assert loop[-1] == -1
 
 
-def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path):
+@pytest.mark.parametrize("time_increment", [0.0, 1 / (360 * 11.0)])  # scans at once, and a spinning lidar's
+def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path, time_increment):
     """Run one scene in two interpreters, the second with MOF_NO_NUMBA=1, and compare their JSON lines."""
     script = tmp_path / "scene.py"
     script.write_text(
@@ -79,7 +80,8 @@ def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path):
         "from detector import Bank, BankConfig\n"
         "from detector.compile import COMPILED\n"
         "n = 360; step = 2 * math.pi / n; angles = -math.pi + step * np.arange(n)\n"
-        "bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0)\n"
+        "bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0,\n"
+        f"            time_increment={time_increment!r})\n"
         "print(COMPILED)\n"
         "for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=30):\n"
         "    out = bank.add_scan(t, r, poses={'base_link': (0, 0, 0), 'odom': pose, 'map': pose})\n"

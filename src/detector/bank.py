@@ -15,7 +15,7 @@ from detector.config import BankConfig, bank_size_for_rate
 from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
-from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, followed_runs, report_rows, scored_rows
+from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, at_stamps, followed_runs, report_rows, scored_rows
 from detector.segmentation import ScanGeometry, Segments
 from detector.tracking import NO_PARENT, follow, segment_and_link
 
@@ -353,7 +353,7 @@ class Bank:
             if type(confidence_fn) is PaperConfidence:  # tracking, rows, Eq. 1 and the threshold in one call
                 terms = PaperConfidence.terms(cfg, dt, transform_ok)
                 table, confidence = scored_rows(*terms, cfg.th_conf_min, *ring, *data)
-                if self._sweeps(newest, oldest):
+                if len(table) and self._sweeps(newest, oldest):
                     table, still_moving = self._at_stamps(table, newest, oldest, new_poses, world, dt)
                     table, confidence = table[still_moving], confidence[still_moving]
                 if not len(table):
@@ -371,7 +371,7 @@ class Bank:
                 new_table, old_table, runs.tolist(), old_runs[runs].tolist(), new_r, old_r, self._cos, self._sin,
                 new_poses.tolist(), old_poses.tolist(), world, dt, *motion, *self._thresholds,
             )
-        if self._sweeps(newest, oldest):
+        if len(table) and self._sweeps(newest, oldest):
             table, still_moving = self._at_stamps(table, newest, oldest, new_poses, world, dt)
             table = table[still_moving]
         if not len(table):
@@ -430,34 +430,16 @@ class Bank:
     def _at_stamps(
         self, table: np.ndarray, newest: _Slot, oldest: _Slot, new_poses: np.ndarray, world: int, dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``table`` with each object's state taken from when its beams were taken to the scans' stamps,
-        and which of its rows still move at ``th_speed_min``.
-
-        An object around beam ``i`` of a scan was measured ``i * time_increment`` after its stamp. Its
-        velocities span the two measurements' interval, ``dt`` plus the newest delay minus the oldest (at
-        least ``dt / 2``: a run crossing from the last beam to the first mixes both ends of a turn); its
-        sensor-frame positions go back along the sensor-frame velocity, to where it was relative to the
-        sensor at the stamps, and the posed frames place the newest with the stamp's poses (``new_poses``,
-        rows of x, y, cos, sin). Closest points, ranges and angles stay as measured.
-        """
-        g, col = self.geometry, FIXED_COLUMNS
-        new_beam, _ = g.beam_of(np.arctan2(table[:, col + 1], table[:, col]))
-        old_beam, _ = g.beam_of(np.arctan2(table[:, rep.OLD_Y], table[:, rep.OLD_X]))
-        new_delay, old_delay = new_beam * newest.time_increment, old_beam * oldest.time_increment
-        scale = dt / np.maximum(dt + new_delay - old_delay, 0.5 * dt)
-        out = table.copy()
-        for start in range(col, table.shape[1], FRAME_COLUMNS):
-            out[:, start + 2 : start + 4] *= scale[:, None]
-        velocity = out[:, col + 2 : col + 4]
-        shift = velocity * new_delay[:, None]
-        out[:, col : col + 2] -= shift
-        for f, (_, _, c, s) in enumerate(new_poses):
-            start = col + FRAME_COLUMNS * (f + 1)
-            out[:, start] -= c * shift[:, 0] - s * shift[:, 1]
-            out[:, start + 1] -= s * shift[:, 0] + c * shift[:, 1]
-        out[:, rep.OLD_X : rep.OLD_Y + 1] -= velocity * old_delay[:, None]
-        motion = col + FRAME_COLUMNS * (world + 1)  # the world-fixed frame, or the sensor's (world = -1)
-        return out, np.hypot(out[:, motion + 2], out[:, motion + 3]) >= self.config.th_speed_min
+        """``table`` with the objects' states taken to the scans' stamps (:func:`reporting.at_stamps`), and
+        which of its rows still move."""
+        g = self.geometry
+        settings = (world, dt, self.config.th_speed_min, g.angle_min, g.angle_increment, g.n_points, g.sees_360)
+        if COMPILED:
+            return at_stamps(table.copy(), newest.time_increment, oldest.time_increment, new_poses, *settings)
+        # Plain Python reads list items several times faster than array items.
+        increments = (newest.time_increment, oldest.time_increment)
+        rows, still = at_stamps(table.tolist(), *increments, new_poses.tolist(), *settings)
+        return np.array(rows), still
 
     def _with_user_confidence(
         self, table: np.ndarray, names: list[str], stamp: float, stamp_old: float, transform_ok: bool

@@ -117,6 +117,65 @@ def beam_of(bearing: float, angle_min: float, increment: float, n: int, full_cir
 
 
 @njit
+def nearest_beam(x: float, y: float, angle_min: float, increment: float, n: int, full_circle: bool) -> int:
+    """The beam nearest the bearing of (x, y), the first or last one for bearings beyond the view."""
+    steps = (math.atan2(y, x) - angle_min) / increment
+    if full_circle:
+        return int(round(steps)) % n
+    turn = 2.0 * math.pi / abs(increment)
+    middle = 0.5 * (n - 1)
+    steps -= round((steps - middle) / turn) * turn
+    return min(max(int(round(steps)), 0), n - 1)
+
+
+@njit
+def at_stamps(
+    table: np.ndarray, new_increment: float, old_increment: float, new_poses: np.ndarray, world: int, dt: float,
+    speed_min: float, angle_min: float, increment: float, n: int, full_circle: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (see the module's docstring) with each object's state taken from its beams' times to the stamps,
+    changed in place, and which of them still move at ``speed_min``.
+
+    An object around beam ``i`` of a scan was measured ``i * increment`` (that
+    scan's) after its stamp. Its velocities span the two measurements'
+    interval, ``dt`` plus the newest delay minus the oldest (at least
+    ``dt / 2``: a run across the last beam and the first mixes both ends of a
+    turn); its sensor-frame positions go back along the sensor-frame
+    velocity, to where it was relative to the sensor at the stamps, and the
+    posed frames place the newest with the stamp's poses (``new_poses``, rows
+    of x, y, cos, sin). Closest points, ranges and angles stay as measured.
+    Speed is judged in the world-fixed frame ``world`` (-1: the sensor's).
+    Compiled, it takes arrays; plain, nested lists.
+    """
+    keep = np.empty(len(table), dtype=np.bool_)
+    frames = len(new_poses)
+    c0 = FIXED_COLUMNS
+    for i in range(len(table)):
+        row = table[i]
+        new_delay = nearest_beam(row[c0], row[c0 + 1], angle_min, increment, n, full_circle) * new_increment
+        old_delay = nearest_beam(row[OLD_X], row[OLD_Y], angle_min, increment, n, full_circle) * old_increment
+        scale = dt / max(dt + new_delay - old_delay, 0.5 * dt)
+        for f in range(frames + 1):
+            col = c0 + FRAME_COLUMNS * f
+            row[col + 2] *= scale
+            row[col + 3] *= scale
+        vx, vy = row[c0 + 2], row[c0 + 3]
+        sx, sy = vx * new_delay, vy * new_delay
+        row[c0] -= sx
+        row[c0 + 1] -= sy
+        for f in range(frames):
+            c, s = new_poses[f][2], new_poses[f][3]
+            col = c0 + FRAME_COLUMNS * (f + 1)
+            row[col] -= c * sx - s * sy
+            row[col + 1] -= s * sx + c * sy
+        row[OLD_X] -= vx * old_delay
+        row[OLD_Y] -= vy * old_delay
+        motion = c0 + FRAME_COLUMNS * (world + 1)
+        keep[i] = math.hypot(row[motion + 2], row[motion + 3]) >= speed_min
+    return table, keep
+
+
+@njit
 def mostly_static(new_r: np.ndarray, old_r: np.ndarray, begin: int, length: int, cos: np.ndarray, sin: np.ndarray,
                   moved: np.ndarray, has_moved: bool, angle_min: float, increment: float, full_circle: bool,
                   tolerance: float, fraction: float) -> bool:
