@@ -36,8 +36,8 @@ class LidarConfig:
     """Sensor pose (x, y, yaw) in ``base_link``."""
     rotating: bool = False
     """Sweep the beams as a spinning lidar does, one turn per ``1 / rate`` s: beam ``i`` is taken
-    ``i * time_increment`` after the scan's stamp, from the robot's pose then and of the world as it is then.
-    False takes every beam at the stamp."""
+    ``i * time_increment`` after the scan's stamp, from the robot's pose then and of the world as it is then
+    (to a slice's time: see ``sweep_slices``). False takes every beam at the stamp."""
     sweep_slices: int = 24
     """With ``rotating``: the sweep is cast in this many slices of consecutive beams (at most one per beam),
     each at the time of its middle beam (within a slice, a shape at speed v is off by at most v * slice time / 2)."""
