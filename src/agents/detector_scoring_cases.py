@@ -25,7 +25,6 @@ from detector.pointcloud import CloudProjection
 if TYPE_CHECKING:
     from mof_env.behaviours import Leg
     from mof_env.lidar import Sweep
-    from mof_env.obstacles import DynamicShapes
     from mof_env.maps import StaticMap
     from mof_env.obstacles import ObstacleSpec
     from mof_env.paper_cases import PaperCaseParams
@@ -179,23 +178,17 @@ class Scene:
                     yield frame
             pending = []
             for sweep, frame in sweeps:
-                while sweep.next_time <= world.time + 1e-9:
-                    t = sweep.next_time
-                    self.lidar.cast_slice(sweep, self._sensor_map("lidar", t), self._shapes(t))
-                if sweep.complete:
+                if self.lidar.cast_due(sweep, world.time, self._lidar_pose, world.shapes_at):
                     yield replace(frame, data=self.lidar.finish(sweep, self.rng).ranges)
                 else:
                     pending.append((sweep, frame))
             sweeps = pending
 
-    def _sensor_map(self, source: Source, t: float) -> Pose2D:
+    def _lidar_pose(self, t: float) -> Pose2D:
+        """The lidar's map pose at ``t`` within the last physics step."""
         from mof_env.geometry import compose
 
-        return compose(self.world.robot_pose_at(t), self.mounts[source])
-
-    def _shapes(self, t: float) -> DynamicShapes:
-        positions, _, headings = self.world.obstacle_state(t)
-        return self.world.obstacles.shapes(positions, headings)
+        return compose(self.world.robot_pose_at(t), self.mounts["lidar"])
 
     def _frame(self, source: Source, stamp: float) -> Frame:
         """The frame of ``source`` at ``stamp``; a spinning lidar's without its ranges, which its sweep gives."""

@@ -104,28 +104,30 @@ def occluded(ranges: np.ndarray, begin: int, end: int, edge_max: float, wraps: b
 
 
 @njit
-def beam_of(bearing: float, angle_min: float, increment: float, n: int, full_circle: bool) -> int:
-    """Nearest beam index of a bearing (rad), or -1 when it is out of view."""
+def beam_steps(bearing: float, angle_min: float, increment: float, n: int, full_circle: bool) -> float:
+    """A bearing's (rad) place in beam steps from beam 0; for a partial view, within half a turn of its middle."""
     steps = (bearing - angle_min) / increment
     if full_circle:
-        return int(round(steps)) % n
+        return steps
     turn = 2.0 * math.pi / abs(increment)
     middle = 0.5 * (n - 1)
-    steps -= round((steps - middle) / turn) * turn
-    index = int(round(steps))
+    return steps - round((steps - middle) / turn) * turn
+
+
+@njit
+def beam_of(bearing: float, angle_min: float, increment: float, n: int, full_circle: bool) -> int:
+    """Nearest beam index of a bearing (rad), or -1 when it is out of view."""
+    index = int(round(beam_steps(bearing, angle_min, increment, n, full_circle)))
+    if full_circle:
+        return index % n
     return index if 0 <= index < n else -1
 
 
 @njit
 def nearest_beam(x: float, y: float, angle_min: float, increment: float, n: int, full_circle: bool) -> int:
     """The beam nearest the bearing of (x, y), the first or last one for bearings beyond the view."""
-    steps = (math.atan2(y, x) - angle_min) / increment
-    if full_circle:
-        return int(round(steps)) % n
-    turn = 2.0 * math.pi / abs(increment)
-    middle = 0.5 * (n - 1)
-    steps -= round((steps - middle) / turn) * turn
-    return min(max(int(round(steps)), 0), n - 1)
+    index = int(round(beam_steps(math.atan2(y, x), angle_min, increment, n, full_circle)))
+    return index % n if full_circle else min(max(index, 0), n - 1)
 
 
 @njit

@@ -219,8 +219,7 @@ class MovingObstaclesEnv(gym.Env):
                 robot_map = world.robot_pose_at(stamp)
                 fraction = 1.0 if t1 == t0 else (stamp - t0) / (t1 - t0)
                 robot_odom = ep.odometry.pose_at(fraction)
-                positions, _, headings = world.obstacle_state(stamp)
-                shapes = world.obstacles.shapes(positions, headings)
+                shapes = world.shapes_at(stamp)
                 if source == "lidar":
                     assert ep.lidar is not None
                     scan = ep.lidar.scan(stamp, compose(robot_map, self.config.lidar.mount), shapes, self.np_random)
@@ -253,15 +252,9 @@ class MovingObstaclesEnv(gym.Env):
                 robot_map = world.robot_pose_at(stamp)
                 ep.sweep = ep.lidar.sweep(stamp, compose(robot_map, mount))
                 ep.sweep_poses = (robot_map, ep.odometry.pose_at((stamp - t0) / (t1 - t0)))
-            sweep = ep.sweep
-            while sweep.next_time <= t1 + 1e-9:
-                t = sweep.next_time
-                positions, _, headings = world.obstacle_state(t)
-                shapes = world.obstacles.shapes(positions, headings)
-                ep.lidar.cast_slice(sweep, compose(world.robot_pose_at(t), mount), shapes)
-            if not sweep.complete:
+            if not ep.lidar.cast_due(ep.sweep, t1, lambda t: compose(world.robot_pose_at(t), mount), world.shapes_at):
                 return
-            ep.last_scan = ep.lidar.finish(sweep, self.np_random)
+            ep.last_scan = ep.lidar.finish(ep.sweep, self.np_random)
             ep.sweep = None
             if ep.perception is not None:
                 assert ep.sweep_poses is not None

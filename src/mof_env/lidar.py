@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -138,6 +139,16 @@ class Lidar:
         static, dynamic, _ = self._slice_casters[k].cast(pose, shapes)
         sweep.static[a:b], sweep.dynamic[a:b] = static, dynamic
         sweep.cast = k + 1
+
+    def cast_due(
+        self, sweep: Sweep, until: float, pose_at: Callable[[float], Pose], shapes_at: Callable[[float], DynamicShapes]
+    ) -> bool:
+        """Cast the slices of ``sweep`` due by ``until``, each from ``pose_at(t)`` among ``shapes_at(t)`` at its
+        time ``t``; whether the sweep is complete."""
+        while sweep.next_time <= until + 1e-9:
+            t = sweep.next_time
+            self.cast_slice(sweep, pose_at(t), shapes_at(t))
+        return sweep.complete
 
     def finish(self, sweep: Sweep, rng: np.random.Generator) -> Scan:
         """The scan of a sweep whose slices are all cast (stamp and pose: its first beam's)."""

@@ -18,7 +18,7 @@ import pymunk
 from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose, wrap_angle
 from mof_env.maps import StaticMap
-from mof_env.obstacles import Obstacles
+from mof_env.obstacles import DynamicShapes, Obstacles
 from mof_env.records import ArrayRecord
 from mof_env.robot import RobotConfig, accelerate, world_velocity
 
@@ -164,6 +164,11 @@ class World:
     def obstacle_state(self, t: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Obstacle positions, velocities and headings now, or at ``t`` within the last physics step."""
         return self._state if t is None or t == self.time else self.obstacles.state(t)
+
+    def shapes_at(self, t: float) -> DynamicShapes:
+        """The obstacles' shapes at ``t`` within the last physics step, for the sensors."""
+        positions, _, headings = self.obstacle_state(t)
+        return self.obstacles.shapes(positions, headings)
 
     def truth(self) -> GroundTruth:
         """The obstacles' true state now."""
