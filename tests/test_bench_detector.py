@@ -48,12 +48,15 @@ def test_default_centre_beats_the_paper_surface_point_when_crossing(quick_report
 def test_with_a_spinning_lidar_sweep_compensation_keeps_the_centre_at_the_stamp() -> None:
     configs = load_configs(["default"])
     configs["naive"] = {s: c.replace(sweep_compensation=False) for s, c in configs["default"].items()}
-    report = run_benchmark(select_cases(["crossing_1m_2.0"], quick=False), configs, seeds=1, spinning=True)
+    cases = select_cases(["crossing_1m_2.0", "crossing_2m_1.0"], quick=False)
+    report = run_benchmark(cases, configs, seeds=1, spinning=True)
     compensated = row(report, "crossing_1m_2.0", "lidar", "default")["position_error_median"]
     naive = row(report, "crossing_1m_2.0", "lidar", "naive")["position_error_median"]
     assert compensated < 0.03
     # The object straight ahead is measured 180 beams x 0.25 ms after the stamp: 9 cm further on at 2 m/s.
     assert naive == pytest.approx(2.0 * 180 / (360 * 11.0), abs=0.02)
+    # The lidar's arrays come a sweep late; the fusion window allows for it, so the camera's are confirmed.
+    assert row(report, "crossing_2m_1.0", "camera", "default")["confirmed_share"] > 0.8
 
 
 def test_default_detects_an_easy_crossing(quick_report) -> None:

@@ -44,6 +44,7 @@ def test_scenario_defaults_apply_under_user_overrides():
         ({"reward": {"proximity": -1.0}}, "reward.proximity"),
         ({"lidar": {"rate": 0.0}}, "lidar.rate"),
         ({"info": "minimal"}, r"info must be one of \['full', 'compact'\], got 'minimal'"),
+        ({"detector": {"fusion_dt": -0.1}}, "detector.fusion_dt"),
         ({"detector": {"cloud_surface_depth": -0.1}}, "detector.cloud_surface_depth"),
         ({"detector": {"cloud_surface_depth": 0.0}}, "cloud_surface_growth needs a positive cloud_surface_depth"),
     ],

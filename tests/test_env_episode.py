@@ -151,6 +151,15 @@ def test_a_rotating_lidar_sweeps_the_world_as_it_moves():
     assert (np.isfinite(instant.ranges) & ~np.isclose(instant.ranges, scan.ranges)).sum() >= 3
 
 
+def test_the_fusion_window_allows_for_a_rotating_lidars_sweep():
+    config = {"camera": {"enabled": True}}
+    still = gym.make("mof_env/Navigation-v0", **config).unwrapped
+    spinning = gym.make("mof_env/Navigation-v0", lidar={"rotating": True}, **config).unwrapped
+    still.reset(seed=0), spinning.reset(seed=0)
+    assert still._episode.perception.enhancer.th_dt == 0.1
+    assert spinning._episode.perception.enhancer.th_dt == pytest.approx(0.1 + 359 / (360 * 11.0))
+
+
 def test_compact_info_keeps_the_episode_and_drops_the_heavy_entries():
     config = {"camera": {"enabled": True}, "lidar": {"dropout": 0.05}, "terminate_on_collision": False}
     full, compact = _rollout(4, **config), _rollout(4, info="compact", **config)

@@ -48,7 +48,8 @@ SUDDEN_TURN = math.radians(45.0)
 LATENCY_TOLERANCE = 0.5
 """Latency ends at the first report whose velocity error is at most this share of the object's true speed."""
 FUSED_DT = 0.1
-"""The enhancer's th_dt (s): how fresh the other source's array must be to count for the fused stream."""
+"""The enhancer's th_dt (s): how fresh the other source's array must be to count for the fused stream
+(plus a spinning lidar's sweep time)."""
 STREAMS = ("lidar", "camera", "fused")
 
 RECORD = np.dtype([
@@ -112,12 +113,14 @@ class StreamScorer:
                 sensor_frame="camera", name="camera",
             ),
         }
-        # The paper's presets go with the paper's Algorithm 2 (no extrapolation between stamps).
+        # The paper's presets go with the paper's Algorithm 2 (no extrapolation between stamps). A spinning
+        # lidar's arrays come a sweep after their stamps: the window grows by that much.
         extrapolate = not all(paper.values())
-        self.enhancer = ConfidenceEnhancer(["lidar", "camera"], th_dt=FUSED_DT, extrapolate=extrapolate)
+        self.fused_dt = FUSED_DT + g.lidar_time_increment * (g.lidar_beams - 1)
+        self.enhancer = ConfidenceEnhancer(["lidar", "camera"], th_dt=self.fused_dt, extrapolate=extrapolate)
         # Confidences are often capped at 1 already, so agreement is read from a second enhancer fed
         # every object at confidence 0.5: a matched object comes out at 1.
-        self.probe = ConfidenceEnhancer(["lidar", "camera"], th_dt=FUSED_DT, extrapolate=extrapolate)
+        self.probe = ConfidenceEnhancer(["lidar", "camera"], th_dt=self.fused_dt, extrapolate=extrapolate)
         self.gate = radius + MATCH_MARGIN
         self.history: dict[str, deque[_Truth]] = {s: deque(maxlen=b.size) for s, b in self.banks.items()}
         self.records: dict[str, list[tuple]] = {s: [] for s in STREAMS}
@@ -184,7 +187,7 @@ class StreamScorer:
         record = list(mine)
         since = [mine[_SINCE]] if eligible else []
         latest = self._latest.get(other)
-        if latest is not None and abs(latest[0][_STAMP] - mine[_STAMP]) <= FUSED_DT:
+        if latest is not None and abs(latest[0][_STAMP] - mine[_STAMP]) <= self.fused_dt:
             theirs, their_eligible = latest
             if their_eligible:
                 record[_ELIGIBLE] = True

@@ -48,6 +48,9 @@ class DetectorConfig:
     cloud_surface_growth: float = DEPTH_CAMERA_SURFACE["surface_growth"]
     merge_distance: float = 0.3
     """Objects of different sensors closer than this (m, in map) count once, the more confident one kept."""
+    fusion_dt: float = 0.1
+    """The enhancer matches arrays whose stamps are this close (s, Algorithm 2's ``th_dt``), plus a rotating
+    lidar's sweep time: its arrays come a sweep after their stamps."""
 
     def __post_init__(self) -> None:
         check_bool("detector.enabled", self.enabled)
@@ -65,6 +68,7 @@ class DetectorConfig:
         if self.cloud_surface_growth > 0 and self.cloud_surface_depth == 0:
             raise ValueError("detector.cloud_surface_growth needs a positive cloud_surface_depth")
         check_number("detector.merge_distance", self.merge_distance, 0.0, 10.0)
+        check_number("detector.fusion_dt", self.fusion_dt, 0.0, 10.0)
 
 
 def bank_config(value: Any, default_preset: str) -> BankConfig:
@@ -137,7 +141,8 @@ class Perception:
             )
             self.mounts["camera"] = camera.mount_pose
         use_enhancer = config.enhance and len(self.banks) > 1
-        self.enhancer = ConfidenceEnhancer(list(self.banks)) if use_enhancer else None
+        sweep = lidar.time_increment * (lidar.n_beams - 1) if lidar is not None else 0.0
+        self.enhancer = ConfidenceEnhancer(list(self.banks), th_dt=config.fusion_dt + sweep) if use_enhancer else None
         self.latest: dict[str, MovingObjectArray] = {}
 
     def _poses(self, source: str, robot_map: Pose, robot_odom: Pose) -> dict[str, Pose]:
