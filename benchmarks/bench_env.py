@@ -7,8 +7,8 @@ Prints three tables (medians over repeats, all measured in this run):
    baseline of one pymunk ``segment_query_first`` per beam, in the same world;
 2. env steps/s per process (control step 0.1 s, 10 moving obstacles) for
    lidar-only and lidar + depth camera with the detector in the loop, against
-   the targets, with each step broken down into physics, lidar, camera,
-   detector, observation and the rest;
+   the targets, and for a rotating lidar (no target), with each step broken
+   down into physics, lidar, camera, detector, observation and the rest;
 3. the throughput of 2 processes through ``AsyncVectorEnv``, with the full
    and the compact ``info``.
 
@@ -36,9 +36,10 @@ from mof_env.raycasting import cast_arrays, cast_loop
 
 ENV_ID = "mof_env/Navigation-v0"
 BASE = {"scenario_params": {"n_obstacles": 10}, "terminate_on_collision": False, "time_limit": 3600.0}
-SETUPS = {
+SETUPS: dict[str, tuple[dict[str, Any], float | None]] = {
     "lidar + detector": ({}, 5000.0),
     "lidar + camera + detector": ({"camera": {"enabled": True}}, 1500.0),
+    "rotating lidar + detector": ({"lidar": {"rotating": True}}, None),
 }
 PARTS = ("physics", "lidar", "camera", "detector", "observation")
 
@@ -75,7 +76,8 @@ def _breakdown(extra: dict[str, Any], steps: int) -> dict[str, float]:
     ep = env._episode
     ep.world.step = _timed(store, "physics", ep.world.step)
     if ep.lidar:
-        ep.lidar.scan = _timed(store, "lidar", ep.lidar.scan)
+        for method in ("scan", "cast_slice", "finish"):
+            setattr(ep.lidar, method, _timed(store, "lidar", getattr(ep.lidar, method)))
     if ep.camera:
         ep.camera.capture = _timed(store, "camera", ep.camera.capture)
     if ep.perception:
@@ -191,7 +193,8 @@ def main() -> None:
         rate = statistics.median(rates)
         parts = [_breakdown(extra, args.steps) for _ in range(max(1, args.repeats // 2))]
         cells = "".join(f" {statistics.median(p[k] for p in parts):>11.1f}" for k in PARTS + ("other",))
-        print(f"   {name:<26} {rate:>8.0f} {target:>7.0f} {rate / target:>6.2f}{cells}")
+        goal = f"{target:>7.0f} {rate / target:>6.2f}" if target else f"{'-':>7} {'-':>6}"
+        print(f"   {name:<26} {rate:>8.0f} {goal}{cells}")
 
     print("\n3. AsyncVectorEnv, 2 spawned processes, lidar + detector")
     single = statistics.median(args.steps / _run_steps(_env({}), args.steps) for _ in range(args.repeats))
