@@ -78,6 +78,11 @@ class LidarConfig:
         return self.angle_increment / (2 * math.pi * self.rate) if self.rotating else 0.0
 
     @property
+    def sweep_time(self) -> float:
+        """Time (s) from a scan's first beam to its last: how much later than its stamp a scan is complete."""
+        return self.time_increment * (self.n_beams - 1)
+
+    @property
     def slices(self) -> tuple[tuple[int, int], ...]:
         """The beams [first, end) cast together: all of them, or ``sweep_slices`` runs when ``rotating``."""
         if not self.rotating:

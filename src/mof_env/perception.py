@@ -141,7 +141,7 @@ class Perception:
             )
             self.mounts["camera"] = camera.mount_pose
         use_enhancer = config.enhance and len(self.banks) > 1
-        sweep = lidar.time_increment * (lidar.n_beams - 1) if lidar is not None else 0.0
+        sweep = lidar.sweep_time if lidar is not None else 0.0
         self.enhancer = ConfidenceEnhancer(list(self.banks), th_dt=config.fusion_dt + sweep) if use_enhancer else None
         self.latest: dict[str, MovingObjectArray] = {}
 
