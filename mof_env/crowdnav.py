@@ -7,6 +7,8 @@ holonomic robot (radius 0.3 m, 1 m/s) goes from (0, -4) to (0, 4); time
 step 0.25 s, time limit 25 s, reward as CrowdSim's (success 1, collision
 -0.25, discomfort below 0.2 m at 0.5 per metre-second). CrowdSim has no
 walls; a square far outside the lidar's reach stands in for open space.
+Humans are CrowdSim's discs by default; ``humans="persons"`` gives them two
+legs (torso radius ``human_radius``) for the lidar.
 """
 
 from __future__ import annotations
@@ -19,8 +21,11 @@ import numpy as np
 
 from mof_env.crowd import CrowdSpec
 from mof_env.maps import StaticMap
+from mof_env.obstacles import PersonCrowdSpec
 from mof_env.scenarios import Layout
-from detector.validation import check_bool, check_int, check_number
+from detector.validation import check_bool, check_choice, check_int, check_number
+
+HUMAN_KINDS = ("discs", "persons")
 
 OPEN_SPACE_HALF_SIZE = 14.0
 
@@ -35,8 +40,11 @@ class CircleCrossingParams:
     preferred_speed: float = 1.0
     discomfort_dist: float = 0.2
     blind_to_robot: bool = True
+    humans: str = "discs"
+    """``discs`` (CrowdSim's) or ``persons`` on two legs."""
 
     def __post_init__(self) -> None:
+        check_choice("scenario_params.humans", self.humans, HUMAN_KINDS)
         check_int("scenario_params.n_humans", self.n_humans, 1, 100)
         check_number("scenario_params.circle_radius", self.circle_radius, 1.0, OPEN_SPACE_HALF_SIZE - 6.0)
         check_number("scenario_params.human_radius", self.human_radius, 0.05, 2.0)
@@ -87,7 +95,8 @@ class CircleCrossing:
         r = params.circle_radius
         start, goal = np.array([0.0, -r]), np.array([0.0, r])
         starts, goals = circle_crossing_humans(params, rng, start, goal, robot_radius)
-        crowd = CrowdSpec(
+        spec = PersonCrowdSpec if params.humans == "persons" else CrowdSpec
+        crowd = spec(
             starts=tuple(map(tuple, starts.tolist())), goals=tuple(map(tuple, goals.tolist())),
             radius=params.human_radius, preferred_speed=params.preferred_speed,
             blind_to_robot=params.blind_to_robot,
@@ -95,4 +104,4 @@ class CircleCrossing:
         return Layout(static_map, (0.0, -r, math.pi / 2), (0.0, r), crowd=crowd)
 
 
-__all__ = ["CircleCrossing", "CircleCrossingParams", "circle_crossing_humans"]
+__all__ = ["CircleCrossing", "CircleCrossingParams", "HUMAN_KINDS", "circle_crossing_humans"]

@@ -1,20 +1,35 @@
-"""A 2D lidar (RPLIDAR-like by default): LaserScan-like scans with noise, dropouts and a mounting pose."""
+"""A 2D lidar (RPLIDAR-like by default): LaserScan-like scans with noise, dropouts and a mounting pose.
+
+Two models: ``clean`` returns every beam that hits something in range (with
+Gaussian noise and optional uniform dropouts), ``realistic`` fails as real
+lidars do (:mod:`mof_env.lidar_faults`): weak returns lost with range,
+incidence and the surface hit, mixed returns at edges, quantised ranges and
+invalid beams published as the driver would (inf, NaN, 0 or past
+``range_max``). The lidar cuts the scene at its mounting ``height``: below
+a person's ``leg_height`` it sees the two legs, above it the torso.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, ClassVar, Literal
 
 import numpy as np
 
 from detector.compile import COMPILED, njit
 from mof_env.geometry import Pose
+from mof_env.lidar_faults import LidarFaults, SceneSurfaces, apply_faults
 from mof_env.maps import StaticMap
 from mof_env.obstacles import DynamicShapes
 from mof_env.raycasting import RayCaster
 from mof_env.records import ArrayRecord
-from detector.validation import check_bool, check_int, check_mount, check_number
+from detector.validation import check_bool, check_choice, check_int, check_mount, check_number
+
+LidarModel = Literal["clean", "realistic"]
+LIDAR_MODELS = ("clean", "realistic")
+WALL, OBSTACLE, PERSON = 0, 1, 2
+"""Rows of :meth:`SceneSurfaces.table`: what a beam hit."""
 
 
 @dataclass(frozen=True)
@@ -42,6 +57,35 @@ class LidarConfig:
     sweep_slices: int = 24
     """With ``rotating``: the sweep is cast in this many slices of consecutive beams (at most one per beam),
     each at the time of its middle beam (within a slice, a shape at speed v is off by at most v * slice time / 2)."""
+    height: float = 0.3
+    """Mounting height above the floor (m): below a person's leg height the beams cut its legs."""
+    model: LidarModel = "clean"
+    """``clean``: every beam that hits something in range returns it; ``realistic``: beams fail as ``faults`` say."""
+    faults: LidarFaults = LidarFaults()
+    """The failure model of ``realistic`` (mapping of :class:`mof_env.lidar_faults.LidarFaults` fields)."""
+    surfaces: SceneSurfaces = SceneSurfaces()
+    """What walls, obstacles and persons are made of, for ``realistic`` (names of ``lidar_faults.SURFACES``)."""
+
+    NESTED: ClassVar[dict[str, type]] = {"faults": LidarFaults, "surfaces": SceneSurfaces}
+
+    @classmethod
+    def clean(cls) -> LidarConfig:
+        """The clean lidar: every beam hitting something within range returns, with 1 cm noise."""
+        return cls()
+
+    @classmethod
+    def realistic(cls) -> LidarConfig:
+        """The RPLIDAR-like geometry with the realistic failure model (the scenarios' default)."""
+        return cls(model="realistic")
+
+    @classmethod
+    def urg_04lx(cls) -> LidarConfig:
+        """The Hokuyo URG-04LX of the shared recordings: 726 beams over 4.45 rad, 0.02-5.6 m, 10 Hz, realistic
+        failures with invalid beams published as NaN."""
+        return cls(
+            n_beams=726, fov=725 * 0.006136, angle_min=-2.3562, range_min=0.02, range_max=5.6, rate=10.0,
+            noise_std=0.01, model="realistic", faults=LidarFaults(no_return="nan"),
+        )
 
     def __post_init__(self) -> None:
         check_bool("lidar.enabled", self.enabled)
@@ -58,6 +102,12 @@ class LidarConfig:
         check_mount("lidar.mount", self.mount, 3)
         check_bool("lidar.rotating", self.rotating)
         check_int("lidar.sweep_slices", self.sweep_slices, 1, 100_000)
+        check_number("lidar.height", self.height, 0.0, 10.0)
+        check_choice("lidar.model", self.model, LIDAR_MODELS)
+        if not isinstance(self.faults, LidarFaults):
+            raise TypeError(f"lidar.faults must be a LidarFaults or a mapping of its fields, got {self.faults!r}")
+        if not isinstance(self.surfaces, SceneSurfaces):
+            raise TypeError(f"lidar.surfaces must be a SceneSurfaces or a mapping of its fields, got {self.surfaces!r}")
 
     @property
     def full_circle(self) -> bool:
@@ -121,11 +171,19 @@ class Lidar:
         )
         self._angle_increment = config.angle_increment
         self._no_noise, self._no_dropouts = np.zeros(0), np.zeros(0, dtype=bool)
+        self.realistic = config.model == "realistic"
+        self._reflectivity, self._glossiness = config.surfaces.table()
+        # Beams next to each other across the scan's ends, for surface directions: only in a full circle.
+        self._wraps = config.full_circle
 
     def scan(self, stamp: float, pose: Pose, shapes: DynamicShapes, rng: np.random.Generator) -> Scan:
         """A scan with every beam taken at ``stamp`` from the sensor pose ``pose`` (map frame)."""
-        static, dynamic, _ = self.caster.cast(pose, shapes)
-        return self._finished(stamp, pose, static, dynamic, rng, 0.0)
+        cut = shapes.cut_at(self.config.height)
+        if not self.realistic:
+            static, dynamic, _ = self.caster.cast(pose, cut)
+            return self._finished(stamp, pose, static, dynamic, rng, 0.0)
+        static, dynamic, incidence, kind = self._cast_surfaces(self.caster, pose, cut, self._wraps)
+        return self._finished(stamp, pose, static, dynamic, rng, 0.0, incidence, kind)
 
     def slice_times(self, stamp: float) -> list[float]:
         """When each slice of a sweep starting at ``stamp`` is cast: at its middle beam's time."""
@@ -135,13 +193,20 @@ class Lidar:
     def sweep(self, stamp: float, pose: Pose) -> Sweep:
         """A sweep starting at ``stamp`` from the sensor pose ``pose``, to be cast slice by slice."""
         n = self.config.n_beams
-        return Sweep(stamp, pose, self.slice_times(stamp), np.empty(n), np.empty(n))
+        surfaces = (np.empty(n), np.empty(n, dtype=np.intp)) if self.realistic else (None, None)
+        return Sweep(stamp, pose, self.slice_times(stamp), np.empty(n), np.empty(n), *surfaces)
 
     def cast_slice(self, sweep: Sweep, pose: Pose, shapes: DynamicShapes) -> None:
         """Cast the next slice of ``sweep`` from the sensor pose ``pose`` among ``shapes``, both at its time."""
         k = sweep.cast
         a, b = self.slices[k]
-        static, dynamic, _ = self._slice_casters[k].cast(pose, shapes)
+        cut = shapes.cut_at(self.config.height)
+        if sweep.incidence is None or sweep.kind is None:
+            static, dynamic, _ = self._slice_casters[k].cast(pose, cut)
+        else:
+            wraps = self._wraps and len(self.slices) == 1
+            static, dynamic, incidence, kind = self._cast_surfaces(self._slice_casters[k], pose, cut, wraps)
+            sweep.incidence[a:b], sweep.kind[a:b] = incidence, kind
         sweep.static[a:b], sweep.dynamic[a:b] = static, dynamic
         sweep.cast = k + 1
 
@@ -159,19 +224,97 @@ class Lidar:
         """The scan of a sweep whose slices are all cast (stamp and pose: its first beam's)."""
         if not sweep.complete:
             raise RuntimeError(f"the sweep has {len(sweep.times) - sweep.cast} slices left to cast")
-        return self._finished(sweep.stamp, sweep.pose, sweep.static, sweep.dynamic, rng, self.config.time_increment)
+        return self._finished(
+            sweep.stamp, sweep.pose, sweep.static, sweep.dynamic, rng, self.config.time_increment,
+            sweep.incidence, sweep.kind,
+        )
+
+    def _cast_surfaces(
+        self, caster: RayCaster, pose: Pose, shapes: DynamicShapes, wraps: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Static and moving ranges, and per beam the incidence angle (rad) on what it hit and what that is
+        (``WALL``, ``OBSTACLE`` or ``PERSON``)."""
+        n_circles = shapes.circle_radii.shape[0]
+        indexed = DynamicShapes(
+            shapes.circle_centres, shapes.circle_radii, np.arange(n_circles, dtype=np.intp),
+            shapes.box_centres, shapes.box_headings, shapes.box_half_sizes,
+            -2 - np.arange(shapes.box_ids.shape[0], dtype=np.intp),
+        )
+        static, dynamic, hit = caster.cast(pose, indexed, with_ids=True)
+        assert hit is not None
+        directions = caster.directions(pose[2])
+        return static, dynamic, *hit_surfaces(
+            np.array(pose[:2], dtype=float), directions, static, dynamic, hit, shapes.circle_centres,
+            shapes.circle_radii, shapes.circle_persons(), wraps,
+        )
 
     def _finished(
         self, stamp: float, pose: Pose, static: np.ndarray, dynamic: np.ndarray, rng: np.random.Generator,
-        time_increment: float,
+        time_increment: float, incidence: np.ndarray | None = None, kind: np.ndarray | None = None,
     ) -> Scan:
         c = self.config
         # The draws of rng.normal(0, noise_std, n), then of the dropouts, in this order.
         noise = rng.standard_normal(c.n_beams) if c.noise_std > 0 else self._no_noise
         dropped = rng.random(c.n_beams) < c.dropout if c.dropout > 0 else self._no_dropouts
-        finish = finish_ranges_loop if COMPILED else finish_ranges_arrays
-        ranges = finish(static, dynamic, noise, c.noise_std, dropped, c.range_min, c.range_max)
+        if incidence is None or kind is None:
+            finish = finish_ranges_loop if COMPILED else finish_ranges_arrays
+            ranges = finish(static, dynamic, noise, c.noise_std, dropped, c.range_min, c.range_max)
+        else:
+            exact = finish_ranges_arrays(static, dynamic, noise, c.noise_std, dropped, -math.inf, math.inf)
+            ranges = apply_faults(
+                exact, incidence, self._reflectivity[kind], self._glossiness[kind], c.faults, rng,
+                c.range_min, c.range_max,
+            )
         return Scan(stamp, ranges, c.angle_min, self._angle_increment, c.range_min, c.range_max, pose, time_increment)
+
+
+def hit_surfaces(
+    origin: np.ndarray, directions: np.ndarray, static: np.ndarray, dynamic: np.ndarray, hit: np.ndarray,
+    circle_centres: np.ndarray, circle_radii: np.ndarray, circle_persons: np.ndarray, wraps: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per beam, the incidence angle (rad) on the surface hit and its kind (``WALL``, ``OBSTACLE``, ``PERSON``).
+
+    ``hit``: the index of the circle hit (>= 0), of a box (<= -2), or -1.
+    On a circle the incidence is exact, from its normal at the hit point; on
+    walls and box faces it comes from the direction to the nearer of the two
+    neighbouring hit points (exact on a straight surface; ``wraps``: the
+    first and last beams are neighbours). A beam hitting nothing gets 0.
+    """
+    moving = dynamic < static
+    r = np.where(moving, dynamic, static)
+    kind = np.where(moving, OBSTACLE, WALL)
+    on_circle = moving & (hit >= 0)
+    circle = np.where(on_circle, hit, 0)
+    if circle_persons.shape[0]:
+        kind = np.where(on_circle & circle_persons[circle], PERSON, kind)
+    finite = np.isfinite(r)
+    points = origin[:, None] + directions * np.where(finite, r, np.nan)  # (2, n)
+    sine = _along_surface(points, directions, wraps)
+    incidence = np.arcsin(np.minimum(sine, 1.0))
+    if on_circle.any():
+        beams = np.flatnonzero(on_circle)
+        ids = hit[beams]
+        normal = (points[:, beams] - circle_centres[ids].T) / circle_radii[ids]
+        cosine = -(normal[0] * directions[0, beams] + normal[1] * directions[1, beams])
+        incidence[beams] = np.arccos(np.clip(cosine, 0.0, 1.0))
+    return incidence, kind
+
+
+def _along_surface(points: np.ndarray, directions: np.ndarray, wraps: bool) -> np.ndarray:
+    """|sin(incidence)| per beam: the beam's component along the segment to its nearer neighbouring hit point."""
+    n = points.shape[1]
+    pad = points[:, -1:] if wraps else np.full((2, 1), np.nan)
+    before = np.concatenate((pad, points[:, :-1]), axis=1) - points
+    pad = points[:, :1] if wraps else np.full((2, 1), np.nan)
+    after = np.concatenate((points[:, 1:], pad), axis=1) - points
+    d_before, d_after = np.hypot(before[0], before[1]), np.hypot(after[0], after[1])
+    d_before, d_after = np.nan_to_num(d_before, nan=np.inf), np.nan_to_num(d_after, nan=np.inf)
+    use_after = d_after < d_before
+    tangent = np.where(use_after, after, before)
+    length = np.where(use_after, d_after, d_before)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sine = np.abs(tangent[0] * directions[0] + tangent[1] * directions[1]) / length
+    return np.where(np.isfinite(sine), sine, 0.0) if n else sine
 
 
 @dataclass(eq=False)
@@ -183,6 +326,10 @@ class Sweep:
     times: list[float]
     static: np.ndarray
     dynamic: np.ndarray
+    incidence: np.ndarray | None = None
+    """Realistic model: per beam, the incidence angle on what it hit (rad)."""
+    kind: np.ndarray | None = None
+    """Realistic model: per beam, what it hit (``WALL``, ``OBSTACLE``, ``PERSON``)."""
     cast: int = 0
     """Slices cast so far (in order)."""
 
@@ -231,4 +378,7 @@ def finish_ranges_loop(
     return static
 
 
-__all__ = ["Lidar", "LidarConfig", "Scan", "Sweep", "finish_ranges_arrays", "finish_ranges_loop"]
+__all__ = [
+    "LIDAR_MODELS", "Lidar", "LidarConfig", "LidarModel", "OBSTACLE", "PERSON", "Scan", "Sweep", "WALL",
+    "finish_ranges_arrays", "finish_ranges_loop", "hit_surfaces",
+]

@@ -65,6 +65,28 @@ def surface(name: str) -> Surface:
     return SURFACES[name]
 
 
+SURFACE_KINDS = ("walls", "obstacles", "persons")
+"""What a simulated beam can hit, in the order of :meth:`SceneSurfaces.table`'s rows."""
+
+
+@dataclass(frozen=True)
+class SceneSurfaces:
+    """The surfaces (names of :data:`SURFACES`) of the walls, the discs and boxes, and the persons' legs and torsos."""
+
+    walls: str = "white_wall"
+    obstacles: str = "wood"
+    persons: str = "trousers"
+
+    def __post_init__(self) -> None:
+        for kind in SURFACE_KINDS:
+            check_choice(f"surfaces.{kind}", getattr(self, kind), sorted(SURFACES))
+
+    def table(self) -> tuple[np.ndarray, np.ndarray]:
+        """Reflectivities and glossinesses (3,) of walls, obstacles and persons."""
+        chosen = [SURFACES[getattr(self, kind)] for kind in SURFACE_KINDS]
+        return np.array([s.reflectivity for s in chosen]), np.array([s.glossiness for s in chosen])
+
+
 @dataclass(frozen=True)
 class LidarFaults:
     """The failure model's settings; lengths in metres."""
@@ -144,4 +166,7 @@ def _mixed_returns(r: np.ndarray, detected: np.ndarray, faults: LidarFaults,
     return out, seen
 
 
-__all__ = ["LidarFaults", "NO_RETURN_CODES", "SURFACES", "Surface", "apply_faults", "no_return_value", "surface"]
+__all__ = [
+    "LidarFaults", "NO_RETURN_CODES", "SURFACES", "SURFACE_KINDS", "SceneSurfaces", "Surface", "apply_faults",
+    "no_return_value", "surface",
+]

@@ -18,6 +18,9 @@ actions. Case geometry, with ``speed`` in m/s:
 - ``stop`` / ``start`` / ``reverse`` / ``turn``: crossing 3 m ahead; at the
   view's centre the object stops, starts after 2 s still, turns back, or
   turns 90 deg away from the sensors.
+
+Each case takes ``shape``: the paper's 0.7 m ``circle`` (default), a
+``box``, or a ``person`` walking on two legs along the same path.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import numpy as np
 
 from mof_env.behaviours import Arc, Behaviour, Script, Straight
 from mof_env.maps import StaticMap
-from mof_env.obstacles import ObstacleSpec
+from mof_env.obstacles import SHAPES, ObstacleSpec, Shape
 from mof_env.scenarios import Layout
 from detector.validation import check_choice, check_number
 
@@ -50,14 +53,14 @@ class PaperCaseParams:
     speed: float = 1.0
     distance: float = 2.0
     angle: float = 30.0
-    shape: Literal["circle", "box"] = "circle"
+    shape: Shape = "circle"
 
     def __post_init__(self) -> None:
         check_choice("scenario_params.case", self.case, CASES)
         check_number("scenario_params.speed", self.speed, 0.0, 10.0, low_open=True)
         check_number("scenario_params.distance", self.distance, 0.8, ROOM_HALF_SIZE - 1.0)
         check_number("scenario_params.angle", self.angle, 5.0, 90.0)
-        check_choice("scenario_params.shape", self.shape, ("circle", "box"))
+        check_choice("scenario_params.shape", self.shape, SHAPES)
 
 
 def case_behaviour(params: PaperCaseParams) -> Behaviour:

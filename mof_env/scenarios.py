@@ -5,7 +5,10 @@ unknown keys raise an error listing the valid ones), environment defaults
 it needs (``env_defaults``, overridable by the user) and a ``layout``
 method. This module holds the general ones: ``navigation`` (a room or a map
 file with randomly walking obstacles), ``crossing`` (lanes of traffic across
-the robot's way) and ``office`` (walled rooms and a corridor). The paper's
+the robot's way) and ``office`` (walled rooms and a corridor). Their walkers
+are persons on two legs by default (``walkers="discs"``: the 0.7 m circles
+of earlier versions) and their lidar is the realistic one
+(``lidar={"model": "clean"}`` for the clean one). The paper's
 evaluation cases are in :mod:`mof_env.paper_cases`, CrowdNav's circle
 crossing in :mod:`mof_env.crowdnav`.
 """
@@ -15,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, ClassVar, Protocol, Sequence
+from typing import Any, ClassVar, Literal, Protocol, Sequence
 
 import numpy as np
 
@@ -23,8 +26,19 @@ from mof_env.behaviours import MAX_PAUSE, MAX_SPEED, Conveyor, RandomWaypoints, 
 from mof_env.crowd import CrowdSpec
 from mof_env.geometry import Pose
 from mof_env.maps import StaticMap, load_map
-from mof_env.obstacles import ObstacleSpec
-from detector.validation import check_int, check_number, check_point
+from mof_env.obstacles import ObstacleSpec, Shape
+from detector.validation import check_choice, check_int, check_number, check_point
+
+Walkers = Literal["persons", "discs"]
+WALKERS = ("persons", "discs")
+"""What walks in the general scenarios: persons on legs, or circles."""
+REALISTIC_LIDAR: dict[str, Any] = {"lidar": {"model": "realistic"}}
+"""The environment default of the general scenarios: a lidar that fails as real ones do."""
+
+
+def walker_shape(walkers: Walkers) -> Shape:
+    """The obstacle shape of a walker."""
+    return "person" if walkers == "persons" else "circle"
 
 
 @dataclass(frozen=True)
@@ -103,12 +117,12 @@ def check_free(name: str, point: Sequence[float], static_map: StaticMap, clearan
 
 def _random_obstacles(
     rng: np.random.Generator, region: Sequence[float], starts: np.ndarray,
-    speed: tuple[float, float], box_fraction: float, pause: tuple[float, float],
+    speed: tuple[float, float], box_fraction: float, pause: tuple[float, float], walkers: Walkers,
 ) -> tuple[ObstacleSpec, ...]:
-    """Circles and boxes walking between random waypoints of ``region`` from ``starts``."""
+    """Walkers and boxes moving between random waypoints of ``region`` from ``starts``."""
     specs = []
     for p in starts:
-        shape = "box" if rng.random() < box_fraction else "circle"
+        shape = "box" if rng.random() < box_fraction else walker_shape(walkers)
         behaviour = RandomWaypoints(tuple(region), speed=speed, pause=pause, start=(float(p[0]), float(p[1])))
         specs.append(ObstacleSpec(behaviour, shape=shape))
     return tuple(specs)
@@ -132,8 +146,10 @@ class NavigationParams:
     min_goal_distance: float = 4.0
     start: tuple[float, float] | None = None
     goal: tuple[float, float] | None = None
+    walkers: Walkers = "persons"
 
     def __post_init__(self) -> None:
+        check_choice("scenario_params.walkers", self.walkers, WALKERS)
         check_number("scenario_params.width", self.width, 2.0, 1000.0)
         check_number("scenario_params.height", self.height, 2.0, 1000.0)
         check_int("scenario_params.n_obstacles", self.n_obstacles, 0, 500)
@@ -159,7 +175,7 @@ class Navigation:
     """General navigation among moving obstacles."""
 
     params_type = NavigationParams
-    env_defaults: ClassVar[dict[str, Any]] = {}
+    env_defaults: ClassVar[dict[str, Any]] = REALISTIC_LIDAR
 
     def layout(self, params: NavigationParams, rng: np.random.Generator, robot_radius: float, horizon: float) -> Layout:
         static_map = params.static_map
@@ -175,7 +191,9 @@ class Navigation:
             rng, region, static_map, 0.5, params.n_obstacles, separation=0.9,
             avoid=[tuple(start)], avoid_distance=robot_radius + 1.5,
         )
-        obstacles = _random_obstacles(rng, region, obstacle_starts, params.speed, params.box_fraction, params.pause)
+        obstacles = _random_obstacles(
+            rng, region, obstacle_starts, params.speed, params.box_fraction, params.pause, params.walkers
+        )
         heading = float(rng.uniform(-math.pi, math.pi))
         return Layout(static_map, (float(start[0]), float(start[1]), heading), (float(goal[0]), float(goal[1])), obstacles)
 
@@ -193,8 +211,10 @@ class CrossingParams:
     length: float = 14.0
     """Length of the lanes and width of the area (m)."""
     box_fraction: float = 0.5
+    walkers: Walkers = "persons"
 
     def __post_init__(self) -> None:
+        check_choice("scenario_params.walkers", self.walkers, WALKERS)
         check_int("scenario_params.n_lanes", self.n_lanes, 1, 50)
         check_number("scenario_params.lane_spacing", self.lane_spacing, 0.8, 100.0)
         check_int("scenario_params.per_lane", self.per_lane, 0, 50)
@@ -207,7 +227,7 @@ class Crossing:
     """Crossing traffic: the robot goes north across lanes of obstacles moving east or west."""
 
     params_type = CrossingParams
-    env_defaults: ClassVar[dict[str, Any]] = {}
+    env_defaults: ClassVar[dict[str, Any]] = REALISTIC_LIDAR
 
     def layout(self, params: CrossingParams, rng: np.random.Generator, robot_radius: float, horizon: float) -> Layout:
         half_lanes = (params.n_lanes - 1) * params.lane_spacing / 2
@@ -222,7 +242,7 @@ class Crossing:
             speed = float(rng.uniform(*params.speed))
             offset = rng.random()
             for k in range(params.per_lane):
-                shape = "box" if rng.random() < params.box_fraction else "circle"
+                shape = "box" if rng.random() < params.box_fraction else walker_shape(params.walkers)
                 behaviour = Conveyor((ends[0], y), (ends[1], y), speed, phase=(offset + k / params.per_lane) % 1.0)
                 specs.append(ObstacleSpec(behaviour, shape=shape))
         start = (float(rng.uniform(-1.0, 1.0)), -half_y + 1.0, math.pi / 2)
@@ -271,8 +291,10 @@ class OfficeParams:
     n_waiting: int = 1
     speed: tuple[float, float] = (0.4, 1.2)
     """(min, max) speed (m/s, in (0, 10]) drawn per obstacle; a single number is a fixed speed."""
+    walkers: Walkers = "persons"
 
     def __post_init__(self) -> None:
+        check_choice("scenario_params.walkers", self.walkers, WALKERS)
         for name in ("n_corridor", "n_rooms", "n_waiting"):
             check_int(f"scenario_params.{name}", getattr(self, name), 0, 50)
         object.__setattr__(self, "speed", check_range("scenario_params.speed", self.speed, 0.0, MAX_SPEED, low_open=True))
@@ -282,7 +304,7 @@ class Office:
     """A walled office: from one room, through the corridor, to another room."""
 
     params_type = OfficeParams
-    env_defaults: ClassVar[dict[str, Any]] = {"time_limit": 60.0}
+    env_defaults: ClassVar[dict[str, Any]] = {"time_limit": 60.0, **REALISTIC_LIDAR}
 
     def layout(self, params: OfficeParams, rng: np.random.Generator, robot_radius: float, horizon: float) -> Layout:
         static_map = office_map()
@@ -291,6 +313,7 @@ class Office:
         start = free_points(rng, OFFICE_ROOMS[first], static_map, margin, 1)[0]
         goal = free_points(rng, OFFICE_ROOMS[second], static_map, margin, 1)[0]
         specs: list[ObstacleSpec] = []
+        walker = walker_shape(params.walkers)
         for _ in range(params.n_corridor):
             y = float(rng.uniform(-0.45, 0.45))
             x0, x1 = sorted(rng.uniform(-9.3, 9.3, 2))
@@ -299,12 +322,13 @@ class Office:
             points = ((float(x0), y), (float(x1), y))
             if rng.random() < 0.5:
                 points = points[::-1]
-            specs.append(ObstacleSpec(Waypoints(points, float(rng.uniform(*params.speed)), pause=0.5, mode="pingpong")))
+            behaviour = Waypoints(points, float(rng.uniform(*params.speed)), pause=0.5, mode="pingpong")
+            specs.append(ObstacleSpec(behaviour, shape=walker))
         for _ in range(params.n_rooms):
             room = OFFICE_ROOMS[int(rng.integers(len(OFFICE_ROOMS)))]
             p = place_apart(rng, room, static_map, 0.55, 1, 0.0, avoid=[tuple(start)], avoid_distance=1.5)[0]
             behaviour = RandomWaypoints(room, speed=params.speed, pause=(0.0, 2.0), start=(float(p[0]), float(p[1])))
-            specs.append(ObstacleSpec(behaviour, shape="box" if rng.random() < 0.5 else "circle"))
+            specs.append(ObstacleSpec(behaviour, shape="box" if rng.random() < 0.5 else walker))
         for _ in range(params.n_waiting):
             x = float(rng.uniform(-8.0, 8.0))
             direction = 1.0 if x < 0 else -1.0
@@ -312,7 +336,7 @@ class Office:
             # Stands in the corridor, then walks 6 m along it and stops again.
             start_time = float(rng.uniform(2.0, 10.0))
             behaviour = Straight((x, -0.3), (direction * speed, 0.0), start_time, start_time + 6.0 / speed)
-            specs.append(ObstacleSpec(behaviour))
+            specs.append(ObstacleSpec(behaviour, shape=walker))
         heading = float(rng.uniform(-math.pi, math.pi))
         return Layout(static_map, (float(start[0]), float(start[1]), heading), (float(goal[0]), float(goal[1])), tuple(specs))
 
@@ -326,10 +350,14 @@ __all__ = [
     "OFFICE_ROOMS",
     "Office",
     "OfficeParams",
+    "REALISTIC_LIDAR",
     "Scenario",
+    "WALKERS",
+    "Walkers",
     "check_free",
     "check_inside",
     "office_map",
     "place_apart",
     "start_and_goal",
+    "walker_shape",
 ]

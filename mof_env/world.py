@@ -36,7 +36,11 @@ class Collision:
 
 @dataclass(frozen=True, eq=False)
 class GroundTruth(ArrayRecord):
-    """The true obstacle states at ``time``, in ``map``: centres, velocities, yaw, bounding radii and widths (m)."""
+    """The true obstacle states at ``time``, in ``map``: centres, velocities, yaw, bounding radii and widths (m).
+
+    For persons (``is_person``) the centre is the body's (between the hips)
+    and ``feet`` holds the left and right foot; NaN for other obstacles.
+    """
 
     time: float
     positions: np.ndarray
@@ -45,6 +49,9 @@ class GroundTruth(ArrayRecord):
     radii: np.ndarray
     widths: np.ndarray
     is_box: np.ndarray
+    is_person: np.ndarray
+    feet: np.ndarray
+    """(N, 2, 2) left and right foot (x, y) of each person."""
 
     def __len__(self) -> int:
         return int(self.positions.shape[0])
@@ -153,6 +160,7 @@ class World:
         self.obstacles.step_crowd(t_end, (self.pose[0], self.pose[1]), (vx, vy))
         positions, _, headings = self._state
         end = self.obstacles.state(t_end)
+        self.obstacles.step_gait(dt, *end)
         self._place_obstacles(positions, headings, end)
         self.space.step(dt)
         self.time = t_end
@@ -177,13 +185,18 @@ class World:
     def shapes_at(self, t: float) -> DynamicShapes:
         """The obstacles' shapes at ``t`` within the last physics step, for the sensors."""
         positions, _, headings = self.obstacle_state(t)
-        return self.obstacles.shapes(positions, headings)
+        fraction = 1.0 - (self.time - t) / self.dt
+        return self.obstacles.shapes(positions, headings, self.obstacles.feet_at(fraction))
 
     def truth(self) -> GroundTruth:
         """The obstacles' true state now."""
         positions, velocities, headings = self._state
         o = self.obstacles
-        return GroundTruth(self.time, positions, velocities, headings, o.bounding_radii, o.widths, o.is_box)
+        feet = np.full((o.count, 2, 2), np.nan)
+        feet[o.person_ids] = o.feet
+        return GroundTruth(
+            self.time, positions, velocities, headings, o.bounding_radii, o.widths, o.is_box, o.is_person, feet
+        )
 
     @property
     def robot_world_velocity(self) -> tuple[float, float, float]:
