@@ -4,10 +4,12 @@ The field says where to go, not when: a robot that follows it at full
 speed drives into the path of crossing traffic, and a unicycle that stops
 to turn on the spot stands in a lane. The governor rolls the field's
 command and a fixed set of alternatives forward for ``horizon`` seconds
-(objects at constant velocity, commands held), and when the field's
-command meets an object sooner it takes the alternative closest to it that
-stays clear for the whole horizon, or, when none does, the one that meets
-something latest.
+(objects at constant velocity), and when the field's command meets an
+object sooner it takes the alternative closest to it that stays clear for
+the whole horizon, or, when none does, the one that meets something
+latest. A unicycle's alternatives get out of the way as well as slow down:
+backing off, turning in place, and stepping aside to wait (a command held
+for a short while, then a stop).
 """
 
 from __future__ import annotations
@@ -38,6 +40,13 @@ class Obstacles:
     robot_radius: float
 
 
+class Candidates(NamedTuple):
+    """Commands ``(C, 2)`` the governor can choose from, each held ``holds`` ``(C,)`` s and then a stop (inf: held)."""
+
+    commands: FloatArray
+    holds: FloatArray
+
+
 class Paths(NamedTuple):
     """Positions of ``C`` rollouts at ``S`` times (m, ``map``): ``x`` and ``y``, ``(C, S)`` each."""
 
@@ -52,15 +61,25 @@ def sample_times(horizon: float, step: float) -> FloatArray:
 
 
 def unicycle_paths(x: float, y: float, yaw: float, speed: float, commands: FloatArray, times: FloatArray,
-                   acceleration: float) -> Paths:
+                   acceleration: float, holds: FloatArray | None = None) -> Paths:
     """Rollouts of a unicycle at forward ``speed`` (m/s) holding each ``(v, w)`` of ``commands`` ``(C, 2)``.
 
-    ``v`` is reached at ``acceleration`` (m/s^2), ``w`` at once; positions at
-    the evenly spaced ``times`` ``(S,)``, integrated over their steps.
+    ``v`` is reached at ``acceleration`` (m/s^2), ``w`` at once; after
+    ``holds`` ``(C,)`` s (default: never) the command becomes a stop: ``w``
+    drops to 0 and ``v`` decelerates to 0. Positions at the evenly spaced
+    ``times`` ``(S,)``, integrated over their steps.
     """
     dt = times[0]
-    v = np.minimum(np.maximum(commands[:, 0, None], speed - acceleration * times), speed + acceleration * times)
-    heading = yaw + commands[:, 1, None] * (times - 0.5 * dt)   # mid-step heading of each step
+    hold = np.full(len(commands), math.inf) if holds is None else holds
+    end = np.minimum(hold, times[-1])[:, None]                               # (C, 1), finite
+    target = commands[:, 0, None]
+    held = np.minimum(np.maximum(target, speed - acceleration * times), speed + acceleration * times)
+    at_end = np.minimum(np.maximum(target, speed - acceleration * end), speed + acceleration * end)
+    after = np.maximum(times - end, 0.0)
+    stopping = np.minimum(np.maximum(0.0, at_end - acceleration * after), at_end + acceleration * after)
+    v = np.where(times <= end, held, stopping)
+    turning = np.minimum(times - 0.5 * dt, hold[:, None])                    # mid-step time spent turning
+    heading = yaw + commands[:, 1, None] * turning
     return Paths(x + np.cumsum(v * np.cos(heading), axis=1) * dt, y + np.cumsum(v * np.sin(heading), axis=1) * dt)
 
 
@@ -124,18 +143,35 @@ _SLOWER = np.array([0.75, 0.5, 0.25, 0.0])
 """The field's command is also tried at these fractions of its speed: slowing down keeps its direction."""
 
 
-def unicycle_candidates(command: tuple[float, float], v_max: float, w_max: float) -> FloatArray:
-    """The field's ``(v, w)`` first, then it slowed down, then a grid of forward speeds x turn rates ``(C, 2)``."""
+STEP_ASIDE_TIME = 1.0
+"""A unicycle steps aside for this long (s) before it stops to wait beside the way."""
+
+
+def unicycle_candidates(command: tuple[float, float], v_max: float, w_max: float,
+                        v_reverse: float = 0.0) -> Candidates:
+    """The field's ``(v, w)`` first, then it slowed down, a grid of forward speeds x turn rates (turning in place
+    at speed 0), backing off at up to ``v_reverse`` (m/s; 0: never), and stepping aside then waiting."""
     v, w = command
     slower = np.stack([_SLOWER * max(v, 0.0), np.full(len(_SLOWER), w)], axis=1)
     grid = np.stack(np.meshgrid(np.linspace(0.0, v_max, 5), np.linspace(-w_max, w_max, 7)), axis=-1).reshape(-1, 2)
-    return np.concatenate([np.array([command], dtype=float), slower, grid])
+    aside = np.array([[0.5 * v_max, turn] for turn in (-w_max, -0.5 * w_max, 0.5 * w_max, w_max)])
+    held = [np.array([command], dtype=float), slower, grid]
+    stepping = [aside]
+    if v_reverse > 0.0:
+        held.append(np.array([[-speed, turn] for speed in (v_reverse, 0.5 * v_reverse)
+                              for turn in (-0.5 * w_max, 0.0, 0.5 * w_max)]))
+        stepping.append(np.array([[-v_reverse, -0.5 * w_max], [-v_reverse, 0.5 * w_max]]))
+    commands = np.concatenate(held + stepping)
+    holds = np.full(len(commands), math.inf)
+    holds[len(commands) - sum(len(s) for s in stepping):] = STEP_ASIDE_TIME
+    return Candidates(commands, holds)
 
 
-def holonomic_candidates(command: tuple[float, float], v_max: float) -> FloatArray:
-    """The field's velocity first, then it slowed down (to standing still), then 16 headings x 3 speeds ``(C, 2)``."""
+def holonomic_candidates(command: tuple[float, float], v_max: float) -> Candidates:
+    """The field's velocity first, then it slowed down (to standing still), then 16 headings x 3 speeds, held."""
     angles = np.linspace(-math.pi, math.pi, 16, endpoint=False)
     speeds = v_max * np.array([1.0 / 3.0, 2.0 / 3.0, 1.0])
     ring = (speeds[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)[None]).reshape(-1, 2)
     field = np.array([command], dtype=float)
-    return np.concatenate([field, _SLOWER[:, None] * field, ring])
+    commands = np.concatenate([field, _SLOWER[:, None] * field, ring])
+    return Candidates(commands, np.full(len(commands), math.inf))

@@ -15,7 +15,7 @@ from flowfield.fields import (
 )
 from flowfield.global_path import GlobalPath, GridRouter, NoPathError, PathQuery, format_numbers
 from flowfield.governor import (
-    Obstacles, Paths, choose, first_contact, holonomic_candidates, holonomic_paths, sample_times, unicycle_candidates,
+    Candidates, Obstacles, Paths, choose, first_contact, holonomic_candidates, holonomic_paths, sample_times, unicycle_candidates,
     unicycle_paths,
 )
 from flowfield.static_map import FloatArray, StaticMap
@@ -169,7 +169,7 @@ class FlowFieldPlanner:
         times = self._times
         x, y, yaw = pose
         origin = np.array([x, y])
-        field = np.array([command], dtype=float)
+        field = Candidates(np.array([command], dtype=float), np.full(1, math.inf))
         # most steps the field's own command is clear: check it alone before the alternatives
         if math.isinf(first_contact(origin, self._paths_of(field, x, y, yaw, velocity, times), times, obstacles,
                                     cfg.governor_margin)[0]):
@@ -177,26 +177,26 @@ class FlowFieldPlanner:
             return command
         unicycle = isinstance(command, UnicycleCommand)
         if unicycle:
-            candidates = unicycle_candidates(command, limits.v_max, limits.w_max)
+            candidates = unicycle_candidates(command, limits.v_max, limits.w_max, limits.reverse_speed)
             scale = np.array([limits.v_max, limits.w_max])
         else:
             candidates = holonomic_candidates(command, limits.v_max)
             scale = np.array([limits.v_max, limits.v_max])
         paths = self._paths_of(candidates, x, y, yaw, velocity, times)
         contact = first_contact(origin, paths, times, obstacles, cfg.governor_margin)
-        index = choose(candidates, contact, scale, self._governed)
-        chosen = candidates[index].tolist()
+        index = choose(candidates.commands, contact, scale, self._governed)
+        chosen = candidates.commands[index].tolist()
         self._governed = None if index == 0 else (chosen[0], chosen[1])
         return UnicycleCommand(*chosen) if unicycle else HolonomicCommand(*chosen)
 
-    def _paths_of(self, candidates: FloatArray, x: float, y: float, yaw: float, velocity: FloatArray,
+    def _paths_of(self, candidates: Candidates, x: float, y: float, yaw: float, velocity: FloatArray,
                   times: FloatArray) -> Paths:
         """The governor's rollouts of ``candidates`` for this planner's controller."""
         acceleration = self.controller.config.max_acceleration
         if isinstance(self.controller, UnicycleController):
             speed = float(velocity[0] * math.cos(yaw) + velocity[1] * math.sin(yaw))
-            return unicycle_paths(x, y, yaw, speed, candidates, times, acceleration)
-        return holonomic_paths(x, y, velocity, candidates, times, acceleration)
+            return unicycle_paths(x, y, yaw, speed, candidates.commands, times, acceleration, candidates.holds)
+        return holonomic_paths(x, y, velocity, candidates.commands, times, acceleration)
 
     def reached(self, position_xy: Sequence[float]) -> bool:
         """Whether ``position_xy`` is within the controller's goal tolerance."""

@@ -7,9 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from flowfield import ControllerConfig, FlowFieldConfig, FlowFieldPlanner, HolonomicController, StaticMap
+from flowfield import (
+    ControllerConfig, FlowFieldConfig, FlowFieldPlanner, HolonomicController, StaticMap, UnicycleController,
+)
 from flowfield.governor import (
-    Obstacles, choose, first_contact, holonomic_candidates, holonomic_paths, sample_times, unicycle_candidates,
+    STEP_ASIDE_TIME, Obstacles, choose, first_contact, holonomic_candidates, holonomic_paths, sample_times, unicycle_candidates,
     unicycle_paths,
 )
 
@@ -93,12 +95,55 @@ def test_choose_keeps_a_clear_command_else_the_nearest_clear_else_the_latest():
 
 
 def test_candidate_sets_start_with_the_field_command_slowed_down():
-    uni = unicycle_candidates((0.8, 0.3), 1.0, 2.0)
+    uni = unicycle_candidates((0.8, 0.3), 1.0, 2.0).commands
     np.testing.assert_allclose(uni[:5], [[0.8, 0.3], [0.6, 0.3], [0.4, 0.3], [0.2, 0.3], [0.0, 0.3]])
     assert uni[:, 0].min() == 0.0 and uni[:, 0].max() == 1.0 and np.abs(uni[:, 1]).max() == 2.0
     holo = holonomic_candidates((0.0, 0.8), 1.0)
-    np.testing.assert_allclose(holo[:5], [[0.0, 0.8], [0.0, 0.6], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0]])
-    np.testing.assert_allclose(np.hypot(*holo[5:].T).max(), 1.0)
+    np.testing.assert_allclose(holo.commands[:5], [[0.0, 0.8], [0.0, 0.6], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0]])
+    np.testing.assert_allclose(np.hypot(*holo.commands[5:].T).max(), 1.0)
+    assert np.isinf(holo.holds).all()
+
+
+def test_unicycle_candidates_back_off_turn_in_place_and_step_aside():
+    candidates = unicycle_candidates((0.8, 0.0), 1.0, 2.0, v_reverse=0.4)
+    v, w = candidates.commands.T
+    assert v.min() == -0.4                                                   # backing off
+    assert ((v == 0.0) & (np.abs(w) == 2.0)).sum() >= 2                      # turning in place, both ways
+    aside = np.isfinite(candidates.holds)
+    assert aside.sum() >= 4 and (candidates.holds[aside] == STEP_ASIDE_TIME).all()
+    assert set(np.sign(w[aside])) == {-1.0, 1.0}                             # to either side
+    assert unicycle_candidates((0.8, 0.0), 1.0, 2.0).commands[:, 0].min() == 0.0   # no reverse: never backs
+
+
+def test_a_held_then_stopped_path_stops_after_its_hold():
+    times = sample_times(3.0, 0.01)
+    commands = np.array([[0.5, 1.0], [0.5, 1.0]])
+    paths = unicycle_paths(0.0, 0.0, 0.0, 0.5, commands, times, acceleration=1.0, holds=np.array([1.0, math.inf]))
+    # held 1 s (a 1 rad arc of radius 0.5), then braking from 0.5 m/s at 1 m/s^2: 0.125 m more, straight
+    arc_end = np.array([0.5 * math.sin(1.0), 0.5 * (1.0 - math.cos(1.0))])
+    stop = arc_end + 0.125 * np.array([math.cos(1.0), math.sin(1.0)])
+    np.testing.assert_allclose([paths.x[0, -1], paths.y[0, -1]], stop, atol=0.01)
+    np.testing.assert_allclose([paths.x[0, -1], paths.y[0, -1]], [paths.x[0, -50], paths.y[0, -50]], atol=1e-12)
+    assert np.hypot(paths.x[1, -1], paths.y[1, -1]) < 1.1                  # held: still circling (radius 0.5)
+
+
+def test_a_stopped_unicycle_backs_off_from_a_person_walking_into_it():
+    # the field says stand (at a wall it must not cross); a person walks straight at the robot from 2 m ahead
+    planner = FlowFieldPlanner(_open_map(), 0.25, FlowFieldConfig(),
+                               UnicycleController(ControllerConfig(v_max=1.0, w_max=1.5, reverse_speed=0.4)))
+    planner.set_goal((10.0, 10.0), (16.0, 10.0))
+    person = (np.array([[12.0, 10.0]]), np.array([[-0.8, 0.0]]))
+    times = sample_times(3.0, 0.1)
+    standing = first_contact(np.array([10.0, 10.0]),
+                             unicycle_paths(10.0, 10.0, 0.0, 0.0, np.zeros((1, 2)), times, 2.0), times,
+                             _obstacles(*person, [0.3]), 0.12)
+    assert standing[0] < 2.0                                                 # standing still, it is hit
+    v, w = planner.command((10.0, 10.0, 0.0), (0.0, 0.0), *person)
+    governed = first_contact(np.array([10.0, 10.0]),
+                             unicycle_paths(10.0, 10.0, 0.0, 0.0, np.array([[v, w]]), times, 2.0), times,
+                             _obstacles(*person, [0.3]), 0.12)
+    assert governed[0] > standing[0]                                         # it gets out of the way, or later
+    assert v < 0.0 or abs(w) > 0.0
 
 
 def test_planner_replaces_a_command_that_runs_into_a_crossing_object():
