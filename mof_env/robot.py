@@ -21,8 +21,8 @@ class RobotConfig:
     kinematics: Kinematics = "unicycle"
     max_speed: float = 1.0
     """Largest forward speed (unicycle) or speed norm (holonomic), m/s."""
-    max_reverse_speed: float = 0.0
-    """Largest backward speed of a unicycle, m/s (0: it cannot reverse)."""
+    max_reverse_speed: float = 0.5
+    """Largest backward speed of a unicycle, m/s (0: it cannot reverse), so it can back out of a person's way."""
     max_angular_speed: float = 2.0
     """rad/s (unicycle)."""
     max_acceleration: float = 2.0

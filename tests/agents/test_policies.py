@@ -90,7 +90,9 @@ HOLONOMIC = RobotConfig(kinematics="holonomic", max_speed=0.5)
 def test_unicycle_action_normalises_and_clips():
     assert unicycle_action(0.5, -1.0, UNICYCLE).tolist() == [0.5, -0.5]
     assert unicycle_action(3.0, 10.0, UNICYCLE).tolist() == [1.0, 1.0]
-    assert unicycle_action(-0.3, 0.0, UNICYCLE).tolist() == [0.0, 0.0]  # this robot cannot reverse
+    np.testing.assert_allclose(unicycle_action(-0.3, 0.0, UNICYCLE), [-0.6, 0.0])  # backs at up to 0.5 m/s
+    no_reverse = RobotConfig(max_speed=1.0, max_angular_speed=2.0, max_reverse_speed=0.0)
+    assert unicycle_action(-0.3, 0.0, no_reverse).tolist() == [0.0, 0.0]  # this robot cannot reverse
 
 
 def test_holonomic_action_is_the_map_velocity_in_the_robot_frame():
