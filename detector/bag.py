@@ -27,6 +27,9 @@ if TYPE_CHECKING:
 LASERSCAN = "sensor_msgs/msg/LaserScan"
 POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
 SENSOR_TYPES = (LASERSCAN, POINTCLOUD2)
+TFMESSAGE = "tf2_msgs/msg/TFMessage"
+STATIC_TF_SUFFIX = "tf_static"
+"""A TFMessage topic whose name ends in this (``/tf_static``) holds static transforms, valid for all time."""
 ROS1_SUFFIX = ".bag"
 ROS2_FILE_SUFFIXES = (".db3", ".mcap")
 ACCEPTED = "a ROS 1 .bag file, a ROS 2 bag directory (holding metadata.yaml), or a ROS 2 .db3 / .mcap file"
@@ -51,6 +54,16 @@ class BagTopic:
     def is_sensor(self) -> bool:
         """Whether the detector reads this topic (LaserScan or PointCloud2)."""
         return self.msgtype in SENSOR_TYPES
+
+    @property
+    def is_tf(self) -> bool:
+        """Whether this topic holds transforms (``tf2_msgs/TFMessage``, as ``/tf`` and ``/tf_static``)."""
+        return self.msgtype == TFMESSAGE
+
+    @property
+    def is_static_tf(self) -> bool:
+        """Whether this topic holds static transforms (a TFMessage topic named ``.../tf_static``)."""
+        return self.is_tf and self.name.endswith(STATIC_TF_SUFFIX)
 
 
 @dataclass(frozen=True)
@@ -214,11 +227,33 @@ class BagReader:
         Damage to the storage itself (not to one message) always raises.
         """
         names = {t.name for t in self.select(topics)}
+        yield from self._decoded(names, _convert, on_bad)
+
+    @property
+    def tf_topics(self) -> list[BagTopic]:
+        """The ``tf2_msgs/TFMessage`` topics (``/tf``, ``/tf_static``), sorted by name."""
+        return [t for t in self.topics if t.is_tf]
+
+    def tf_messages(self, *, on_bad: Callable[[BadMessage], None] | None = None) -> Iterator[tuple[BagTopic, Any]]:
+        """Every message of the TFMessage topics, decoded (``.transforms``), with its topic, in timestamp order.
+
+        Undecodable messages are handled as in :meth:`messages`.
+        """
+        by_name = {t.name: t for t in self.tf_topics}
+        yield from self._decoded(set(by_name), lambda topic, _t, msg, _ns: (by_name[topic], msg), on_bad)
+
+    def _decoded(
+        self, names: set[str], convert: Callable[[str, str, Any, int], Any],
+        on_bad: Callable[[BadMessage], None] | None,
+    ) -> Iterator[Any]:
+        """``convert(topic, msgtype, decoded message, record time in ns)`` of each message on ``names``."""
         if self._salvage is not None:
             records, deserialize = self._salvage.messages(names), self._salvage.deserialize
         else:
             reader = self._open_reader()
             connections = [c for c in reader.connections if c.topic in names]
+            if not connections:
+                return
             records = ((c.topic, c.msgtype, ns, raw) for c, ns, raw in reader.messages(connections=connections))
             deserialize = reader.deserialize
         undecodable = self._errors + (ValueError, TypeError)
@@ -229,7 +264,7 @@ class BagReader:
                 return
             topic, msgtype, record_ns, raw = record
             try:
-                converted = _convert(topic, msgtype, deserialize(raw, msgtype), record_ns)
+                converted = convert(topic, msgtype, deserialize(raw, msgtype), record_ns)
             except undecodable as exc:
                 bad = BadMessage(topic, record_ns * 1e-9, f"{type(exc).__name__}: {exc}")
                 if on_bad is None:
@@ -635,6 +670,8 @@ __all__ = [
     "Recovery",
     "ScanMessage",
     "SensorMessage",
+    "STATIC_TF_SUFFIX",
+    "TFMESSAGE",
     "list_topics",
     "read_messages",
 ]

@@ -19,7 +19,20 @@ from detector.validation import check_number
 
 
 class TransformError(ValueError):
-    """A pose the tree cannot give: an unknown frame, frames not connected, or a stamp it has no transform for."""
+    """A pose the tree cannot give: an unknown frame, frames not connected, or a stamp it has no transform for.
+
+    ``kind`` says which: ``"frame"``, ``"connection"``, ``"range"`` (the stamp
+    lies outside an edge's transforms) or ``"gap"`` (between two transforms
+    farther apart than ``max_gap``); ``edge`` is the (parent, child) refused
+    and ``interval`` the transforms' stamps (s) around the stamp, for the last two.
+    """
+
+    def __init__(
+        self, message: str, kind: str = "", edge: tuple[str, str] | None = None,
+        interval: tuple[float, float] | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.kind, self.edge, self.interval = kind, edge, interval
 
 
 @dataclass
@@ -32,6 +45,8 @@ class _Edge:
     poses: list[Pose2D] = field(default_factory=list)
     out_of_order: int = 0
     """Transforms that arrived older than the newest one before them (stored in order all the same)."""
+    first_jump: tuple[float, float] | None = None
+    """The first such jump back in time: the newest stamp before it and the older one that came (s)."""
 
 
 class TransformTree:
@@ -74,6 +89,8 @@ class TransformTree:
             return
         if edge.stamps and stamp < edge.stamps[-1]:
             edge.out_of_order += 1
+            if edge.first_jump is None:
+                edge.first_jump = (edge.stamps[-1], stamp)
         i = bisect.bisect_left(edge.stamps, stamp)
         if i < len(edge.stamps) and edge.stamps[i] == stamp:
             edge.poses[i] = (x, y, yaw)
@@ -87,12 +104,17 @@ class TransformTree:
         if transforms is None:
             raise TypeError(f"expected a TFMessage-like record with .transforms, got {type(record).__name__}")
         for t in transforms:
-            stamp = t.header.stamp
-            seconds = float(getattr(stamp, "sec", 0)) + 1e-9 * float(getattr(stamp, "nanosec", 0))
-            q, p = t.transform.rotation, t.transform.translation
-            pose = (float(p.x), float(p.y), yaw_of_quaternion(q.x, q.y, q.z, q.w))
-            self.add(t.header.frame_id.lstrip("/"), t.child_frame_id.lstrip("/"), seconds, pose, static=static)
+            self.add_transform(t, static=static)
         return len(transforms)
+
+    def add_transform(self, transform: Any, *, static: bool = False) -> None:
+        """Add one ``geometry_msgs/TransformStamped``-like record (as rosbags decodes it)."""
+        stamp = transform.header.stamp
+        seconds = float(getattr(stamp, "sec", 0)) + 1e-9 * float(getattr(stamp, "nanosec", 0))
+        q, p = transform.transform.rotation, transform.transform.translation
+        pose = (float(p.x), float(p.y), yaw_of_quaternion(q.x, q.y, q.z, q.w))
+        parent, child = transform.header.frame_id.lstrip("/"), transform.child_frame_id.lstrip("/")
+        self.add(parent, child, seconds, pose, static=static)
 
     # ------------------------------------------------------------- reading
     @property
@@ -113,6 +135,10 @@ class TransformTree:
         """Per child frame, how many transforms arrived older than one before them (only edges with any)."""
         return {child: e.out_of_order for child, e in sorted(self._edges.items()) if e.out_of_order}
 
+    def first_jump(self, child: str) -> tuple[float, float] | None:
+        """The first jump back in time of ``child``'s transforms: (newest stamp before it, the older stamp)."""
+        return self._edges[child].first_jump
+
     def span(self, child: str) -> tuple[float, float]:
         """First and last stamp of the transforms from ``child``'s parent to ``child``."""
         edge = self._edges[child]
@@ -131,12 +157,12 @@ class TransformTree:
             return (0.0, 0.0, 0.0)
         for frame in (target, source):
             if frame not in self._edges and frame not in {e.parent for e in self._edges.values()}:
-                raise TransformError(f"frame {frame!r} is not in the tf tree; frames: {self.frames}")
+                raise TransformError(f"frame {frame!r} is not in the tf tree; frames: {self.frames}", "frame")
         source_chain, target_chain = self._chain(source), self._chain(target)
         if source_chain[-1] != target_chain[-1]:
             raise TransformError(
                 f"frames {target!r} and {source!r} are not connected: their roots are "
-                f"{target_chain[-1]!r} and {source_chain[-1]!r}"
+                f"{target_chain[-1]!r} and {source_chain[-1]!r}", "connection",
             )
         common = next(f for f in source_chain if f in set(target_chain))
         source_in_common = self._pose_in_ancestor(source_chain, common, stamp)
@@ -172,7 +198,7 @@ class TransformTree:
         if stamp < first - self.tolerance or stamp > last + self.tolerance:
             raise TransformError(
                 f"no transform {edge.parent!r} -> {child!r} at {stamp:.3f} s: it has transforms from "
-                f"{first:.3f} to {last:.3f} s"
+                f"{first:.3f} to {last:.3f} s", "range", (edge.parent, child), (first, last),
             )
         if stamp <= first:
             return edge.poses[0]
@@ -183,7 +209,8 @@ class TransformTree:
         if t1 - t0 > self.max_gap:
             raise TransformError(
                 f"no transform {edge.parent!r} -> {child!r} at {stamp:.3f} s: a gap of {t1 - t0:.3f} s "
-                f"({t0:.3f} to {t1:.3f} s) is longer than max_gap {self.max_gap:g} s"
+                f"({t0:.3f} to {t1:.3f} s) is longer than max_gap {self.max_gap:g} s", "gap",
+                (edge.parent, child), (t0, t1),
             )
         return interpolate(edge.poses[i - 1], edge.poses[i], (stamp - t0) / (t1 - t0))
 
