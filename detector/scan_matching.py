@@ -5,7 +5,7 @@ reference scan's neighbouring points (PL-ICP, Censi 2008), associating each
 point with the reference beams around its bearing, so no search tree is
 needed; residuals are weighted by Huber's function, so that moving people
 and clutter pull little. :class:`ScanOdometry` chains the matches of
-consecutive scans into the sensor's pose in an ``odom``-like frame.
+scans with key scans into the sensor's pose in an ``odom``-like frame.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from detector.frames import Pose2D
 from detector.segmentation import ScanGeometry
-from detector.transforms import compose
+from detector.transforms import compose, invert
 from detector.validation import check_int, check_number
 
 
@@ -83,76 +83,113 @@ def match_scans(
     the search at ``initial``. A match with too few associated points is
     returned with ``converged`` False and the last pose reached.
     """
-    ref = _points(geometry, _checked(reference, geometry, "reference"))
-    cur = _points(geometry, _checked(current, geometry, "current"))
+    ref = _Reference.of(_checked(reference, geometry, "reference"), geometry, config)
+    return _match(ref, _checked(current, geometry, "current"), initial, config)
+
+
+def _match(ref: _Reference, current: np.ndarray, initial: Pose2D, config: MatchConfig) -> MatchResult:
+    """:func:`match_scans` against a reference whose lines are already fitted."""
+    cur = _points(ref.geometry, current)
     cur = cur[np.isfinite(cur[:, 0])]
-    line_point, normal = _lines(ref, config.neighbour_gap)
     x, y, yaw = (float(v) for v in initial)
-    pairs, rms = 0, math.inf
+    pairs, rms, shrunk = 0, math.inf, 0
     for iteration in range(1, config.max_iterations + 1):
-        # the association gate shrinks over the first SHRINK_STEPS iterations; none settles before
-        gate = config.max_distance + (config.min_distance - config.max_distance) * min(1.0, iteration / SHRINK_STEPS)
+        # The association gate shrinks over SHRINK_STEPS iterations; a match settled at a wider
+        # gate goes straight to the narrowest, and only there may it stop.
+        shrunk += 1
+        narrowest = shrunk >= SHRINK_STEPS
+        gate = config.max_distance + (config.min_distance - config.max_distance) * min(1.0, shrunk / SHRINK_STEPS)
         c, s = math.cos(yaw), math.sin(yaw)
         moved = cur @ np.array([[c, s], [-s, c]]) + (x, y)
-        p, n, keep = _associate(moved, line_point, normal, geometry, config.window, gate)
+        chosen, keep = ref.associate(moved, config.window, gate)
         pairs = int(keep.sum())
         if pairs < config.min_pairs:
             return MatchResult(_pose(x, y, yaw), pairs, rms, iteration, False)
-        q, moved, p, n = cur[keep], moved[keep], p[keep], n[keep]
+        chosen = chosen[keep]
+        q, moved, p, n = cur[keep], moved[keep], ref.points[chosen], ref.normals[chosen]
         residual = np.einsum("ij,ij->i", n, moved - p)
         # Huber weights, and nothing from points far beyond the typical residual (things that moved)
         size = np.abs(residual)
         weight = np.minimum(1.0, config.huber / np.maximum(size, 1e-12))
-        weight[size > max(3.0 * float(np.median(size)), config.huber)] = 0.0
+        middle = len(size) // 2
+        weight[size > max(3.0 * float(np.partition(size, middle)[middle]), config.huber)] = 0.0
         # d(moved)/d(yaw) = R'(yaw) q
         dq = np.stack((-s * q[:, 0] - c * q[:, 1], c * q[:, 0] - s * q[:, 1]), axis=1)
         jacobian = np.column_stack((n, np.einsum("ij,ij->i", n, dq)))
         wj = jacobian * weight[:, None]
         information = wj.T @ jacobian
-        step = np.linalg.lstsq(information, -(wj.T @ residual), rcond=None)[0]
+        step = _solve(information, -(wj.T @ residual))
         x, y, yaw = x + step[0], y + step[1], yaw + step[2]
-        rms = float(np.sqrt(np.mean(residual**2)))
-        if iteration >= SHRINK_STEPS and np.all(np.abs(step) < config.tolerance):
-            break
+        rms = math.sqrt(float(residual @ residual) / pairs)
+        if np.all(np.abs(step) < config.tolerance):
+            if narrowest:
+                break
+            shrunk = SHRINK_STEPS - 1
     settled = bool(np.all(np.abs(step) < 10.0 * config.tolerance))
     constrained = float(np.linalg.eigvalsh(information)[0]) / pairs >= config.min_constraint
     return MatchResult(_pose(x, y, yaw), pairs, rms, iteration, settled and constrained)
 
 
 class ScanOdometry:
-    """The sensor's pose in its own odometry frame (its first scan at the origin), from consecutive scan matches.
+    """The sensor's pose in its own odometry frame (its first scan at the origin), from scan matches.
 
-    Each scan is matched with the previous one, starting from the previous
-    motion (constant velocity). Where a match fails (too few points, or a
-    scene that leaves a direction free), the motion of that step is unknown:
-    :meth:`update` returns None for that scan, the chain goes on from the
-    last pose as if the sensor had stood still, and ``failures`` counts it.
+    Each scan is matched with the last key scan, starting from the previous
+    motion (constant velocity); a scan becomes the key once the sensor has
+    moved ``key_distance`` (m) or turned ``key_angle`` (rad) from the key, so
+    that a sensor standing still does not drift from match to match. Where a
+    match fails (too few points, or a scene that leaves a direction free),
+    the motion of that step is unknown: :meth:`update` returns None for that
+    scan, which becomes the key at the last pose (as if the sensor had stood
+    still), and ``failures`` counts it.
     """
 
-    def __init__(self, geometry: ScanGeometry, config: MatchConfig = MatchConfig()) -> None:
+    def __init__(
+        self, geometry: ScanGeometry, config: MatchConfig = MatchConfig(), key_distance: float = 0.1,
+        key_angle: float = math.radians(5.0),
+    ) -> None:
+        check_number("key_distance", key_distance, 0.0, 100.0)
+        check_number("key_angle", key_angle, 0.0, math.pi)
         self.geometry = geometry
         self.config = config
+        self.key_distance, self.key_angle = float(key_distance), float(key_angle)
         self.pose: Pose2D = (0.0, 0.0, 0.0)
         self.matches = 0
         self.failures = 0
-        self._previous: np.ndarray | None = None
+        self._key: _Reference | None = None
+        self._key_pose: Pose2D = (0.0, 0.0, 0.0)
         self._motion: Pose2D = (0.0, 0.0, 0.0)
 
     def update(self, ranges: np.ndarray) -> Pose2D | None:
         """Add the next scan's ranges; returns the sensor's pose in the odometry frame, or None if unknown."""
         ranges = _checked(ranges, self.geometry, "ranges")
-        previous, self._previous = self._previous, ranges
-        if previous is None:
+        if self._key is None:
+            self._new_key(ranges)
             return self.pose
         self.matches += 1
-        result = match_scans(previous, ranges, self.geometry, self._motion, self.config)
+        guess = compose(invert(self._key_pose), compose(self.pose, self._motion))
+        result = _match(self._key, ranges, guess, self.config)
         if not result.converged:
             self.failures += 1
             self._motion = (0.0, 0.0, 0.0)
+            self._new_key(ranges)
             return None
-        self._motion = result.pose
-        self.pose = compose(self.pose, result.pose)
+        pose = compose(self._key_pose, result.pose)
+        self._motion, self.pose = compose(invert(self.pose), pose), pose
+        x, y, yaw = result.pose
+        if math.hypot(x, y) >= self.key_distance or abs(yaw) >= self.key_angle:
+            self._new_key(ranges)
         return self.pose
+
+    def _new_key(self, ranges: np.ndarray) -> None:
+        self._key, self._key_pose = _Reference.of(ranges, self.geometry, self.config), self.pose
+
+
+def _solve(information: np.ndarray, gradient: np.ndarray) -> np.ndarray:
+    """The Gauss-Newton step; least squares where the information is singular (a direction left free)."""
+    try:
+        return np.linalg.solve(information, gradient)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(information, gradient, rcond=None)[0]
 
 
 def _pose(x: float, y: float, yaw: float) -> Pose2D:
@@ -194,28 +231,56 @@ def _lines(points: np.ndarray, gap: float, half: int = 2) -> tuple[np.ndarray, n
     return points, normal
 
 
-def _associate(
-    moved: np.ndarray, line_point: np.ndarray, normal: np.ndarray, geometry: ScanGeometry, window: int, gate: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For each moved point, the nearest reference point among the beams around its bearing, with its line."""
-    bearing = np.arctan2(moved[:, 1], moved[:, 0])
-    index = np.rint((bearing - geometry.angle_min) / geometry.angle_increment).astype(np.int64)
-    candidates = index[:, None] + np.arange(-window, window + 1)
-    n = geometry.n_points
-    if geometry.sees_360:
-        candidates %= n
-        inside = np.ones(candidates.shape, dtype=bool)
-    else:
-        inside = (candidates >= 0) & (candidates < n)
-        candidates = np.clip(candidates, 0, n - 1)
-    points = line_point[candidates]
-    distance = np.hypot(points[..., 0] - moved[:, None, 0], points[..., 1] - moved[:, None, 1])
-    distance = np.where(inside & np.isfinite(distance) & np.isfinite(normal[candidates][..., 0]), distance, np.inf)
-    best = np.argmin(distance, axis=1)
-    rows = np.arange(len(moved))
-    chosen = candidates[rows, best]
-    keep = distance[rows, best] <= gate
-    return line_point[chosen], normal[chosen], keep
+@dataclass(frozen=True)
+class _Reference:
+    """A reference scan ready for matching: its points, line normals, and both padded for association.
+
+    ``xs`` and ``ys`` hold each beam's point (none where a beam has no
+    line) and, for a view short of a full turn, ``2 window + 1`` beams of no
+    point on either side, so that every candidate beam of a bearing (clipped
+    to one beam beyond the window past either end) indexes them unchecked.
+    """
+
+    geometry: ScanGeometry
+    points: np.ndarray
+    normals: np.ndarray
+    xs: np.ndarray
+    ys: np.ndarray
+    pad: int
+
+    @classmethod
+    def of(cls, ranges: np.ndarray, geometry: ScanGeometry, config: MatchConfig) -> _Reference:
+        points, normals = _lines(_points(geometry, ranges), config.neighbour_gap)
+        valid = np.isfinite(normals[:, 0]) & np.isfinite(points[:, 0])
+        pad = 0 if geometry.sees_360 else 2 * config.window + 1
+        far = np.full(pad, np.inf)
+        xs = np.concatenate((far, np.where(valid, points[:, 0], np.inf), far))
+        ys = np.concatenate((far, np.where(valid, points[:, 1], np.inf), far))
+        return cls(geometry, points, normals, xs, ys, pad)
+
+    def associate(self, moved: np.ndarray, window: int, gate: float) -> tuple[np.ndarray, np.ndarray]:
+        """For each moved point, the nearest reference beam with a line among those around its bearing
+        (its index), and whether it lies within ``gate``."""
+        geometry, n = self.geometry, self.geometry.n_points
+        bearing = np.arctan2(moved[:, 1], moved[:, 0])
+        index = np.rint((bearing - geometry.angle_min) / geometry.angle_increment).astype(np.int64)
+        offsets = np.arange(-window, window + 1)
+        if self.pad:
+            # a bearing beyond the view by more than the window sees only padding
+            candidates = np.minimum(np.maximum(index, -window - 1), n + window)[:, None] + offsets
+            slots = candidates + self.pad
+        else:
+            candidates = (index[:, None] + offsets) % n
+            slots = candidates
+        dx = self.xs[slots] - moved[:, 0, None]
+        dy = self.ys[slots] - moved[:, 1, None]
+        with np.errstate(invalid="ignore"):  # inf - inf where a moved point is itself far out
+            squared = dx * dx + dy * dy
+        best = np.argmin(np.where(np.isnan(squared), np.inf, squared), axis=1)
+        rows = np.arange(len(moved))
+        keep = squared[rows, best] <= gate * gate
+        chosen = candidates[rows, best]
+        return np.minimum(np.maximum(chosen, 0), n - 1), keep
 
 
 __all__ = ["MatchConfig", "MatchResult", "ScanOdometry", "match_scans"]
