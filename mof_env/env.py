@@ -5,7 +5,7 @@ from __future__ import annotations
 import gc
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import gymnasium as gym
 import numpy as np
@@ -18,10 +18,11 @@ from mof_env.crowdnav import CircleCrossing
 from mof_env.geometry import Pose, compose, nearest_gaps
 from mof_env.lidar import Lidar, Scan, Sweep
 from mof_env.observations import ObservationBuilder
-from mof_env.obstacles import Obstacles
+from mof_env.obstacles import DynamicShapes, Obstacles
 from mof_env.odometry import Odometry
 from mof_env.paper_cases import PaperCase
 from mof_env.perception import Detections, Perception
+from mof_env.raycasting import RayCaster
 from mof_env.rewards import reward_terms
 from mof_env.robot import limit_command
 from mof_env.scenarios import Crossing, Layout, Navigation, Office, Scenario, check_free
@@ -73,6 +74,39 @@ class _Episode:
     """The robot's map and odom poses at the stamp of :attr:`sweep`."""
     collisions: list[Collision] = field(default_factory=list)
     path: list[tuple[float, float]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _ScanRequest:
+    """An instant lidar scan due: its stamp, the robot's map and odom poses then, the sensor's pose and the shapes."""
+
+    stamp: float
+    robot_map: Pose
+    robot_odom: Pose
+    sensor_pose: Pose
+    shapes: DynamicShapes
+
+
+@dataclass(frozen=True)
+class _StepResult:
+    """What a step ends with, before its ``info`` is built."""
+
+    observation: Any
+    reward: float
+    terminated: bool
+    truncated: bool
+    reached: bool
+    rewards: dict[str, float]
+    detections: Detections
+    truth: GroundTruth
+
+
+def _due(schedule: _Sensor, t0: float, t1: float) -> Iterator[float]:
+    """The stamps of ``schedule`` due in (t0, t1] (the first one also at t0), counting each as taken."""
+    while schedule.next_stamp <= t1 + 1e-9 and (schedule.next_stamp > t0 + 1e-9 or schedule.count == 0):
+        stamp = schedule.next_stamp
+        schedule.count += 1
+        yield stamp
 
 
 class MovingObstaclesEnv(gym.Env):
@@ -178,25 +212,52 @@ class MovingObstaclesEnv(gym.Env):
 
     # ----------------------------------------------------------------- step
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        command = self._command(action)
+        ep = self._episode
+        assert ep is not None
+        collisions: list[Collision] = []
+        for _ in range(self.config.substeps):
+            t0, new = self._advance(command)
+            collisions += new
+            self._sense(t0, ep.world.time)
+            ep.path.append(ep.world.pose[:2])
+            if collisions and self.config.terminate_on_collision:
+                break
+        result = self._conclude(collisions)
+        info = self._info(result.detections, result.truth, result.rewards, result.reached, collisions)
+        if self.render_mode == "human":
+            self.render()
+        return result.observation, result.reward, result.terminated, result.truncated, info
+
+    # The phases of a step, which the vector env runs for all its worlds in turn: _command, then per physics
+    # substep _advance, _lidar_requests, _take_scans and _sense_rest, then _conclude.
+    def _command(self, action: Any) -> np.ndarray:
+        """The robot's velocity command for ``action``; raises if the episode is not running or ``action`` is bad."""
         ep = self._episode
         if ep is None:
             raise ResetNeeded("call reset() before step()")
         if ep.done:
             raise ResetNeeded(f"the episode has ended ({ep.outcome}); call reset() before stepping again")
-        c = self.config
         command = self.actions.command(action)
         if ep.layout.robot_command is not None:
             command = np.array(ep.layout.robot_command, dtype=float)
-        command = limit_command(c.robot, command)
-        world, collisions = ep.world, []
-        for _ in range(c.substeps):
-            t0 = world.time
-            collisions += world.step(command)
-            ep.odometry.update(world.pose_before, world.pose, self.np_random)
-            self._sense(t0, world.time)
-            ep.path.append(world.pose[:2])
-            if collisions and c.terminate_on_collision:
-                break
+        return limit_command(self.config.robot, command)
+
+    def _advance(self, command: np.ndarray) -> tuple[float, list[Collision]]:
+        """One physics step and the odometry's update: the time it started at, and the robot's new contacts."""
+        ep = self._episode
+        assert ep is not None
+        world = ep.world
+        t0 = world.time
+        collisions = world.step(command)
+        ep.odometry.update(world.pose_before, world.pose, self.np_random)
+        return t0, collisions
+
+    def _conclude(self, collisions: list[Collision]) -> _StepResult:
+        """End the step: count it, observe, reward, and decide whether the episode ends."""
+        ep = self._episode
+        assert ep is not None
+        c, world = self.config, ep.world
         ep.steps += 1
         ep.collisions.extend(collisions)
         observation, detections, truth = self._observe()
@@ -213,40 +274,70 @@ class MovingObstaclesEnv(gym.Env):
         if terminated or truncated:
             ep.done = True
             ep.outcome = "success" if reached else "collision" if terminated else "timeout"
-        info = self._info(detections, truth, rewards, reached, collisions)
-        if self.render_mode == "human":
-            self.render()
-        return observation, float(sum(rewards.values())), terminated, truncated, info
+        reward = float(sum(rewards.values()))
+        return _StepResult(observation, reward, terminated, truncated, reached, rewards, detections, truth)
 
     # -------------------------------------------------------------- sensing
     def _sense(self, t0: float, t1: float) -> None:
         """Take every scan and cloud due in (t0, t1] (or at t0 = t1 = 0 on reset), each at its own stamp."""
+        self._take_scans(self._lidar_requests(t0, t1))
+        self._sense_rest(t0, t1)
+
+    def _lidar_requests(self, t0: float, t1: float) -> list[_ScanRequest]:
+        """The instant lidar scans due in (t0, t1] (or at t0 = t1 = 0 on reset), in time order; none for a
+        rotating lidar's sweep (:meth:`_sense_rest` casts that)."""
         ep = self._episode
         assert ep is not None
-        world = ep.world
-        for source, schedule in ep.schedules.items():
-            if source == "lidar" and self.config.lidar.rotating and t1 > t0:  # the scan at reset: one instant
-                self._sweep_lidar(t0, t1)
-                continue
-            while schedule.next_stamp <= t1 + 1e-9 and (schedule.next_stamp > t0 + 1e-9 or schedule.count == 0):
-                stamp = schedule.next_stamp
-                schedule.count += 1
-                robot_map = world.robot_pose_at(stamp)
-                fraction = 1.0 if t1 == t0 else (stamp - t0) / (t1 - t0)
-                robot_odom = ep.odometry.pose_at(fraction)
-                shapes = world.shapes_at(stamp)
-                if source == "lidar":
-                    assert ep.lidar is not None
-                    scan = ep.lidar.scan(stamp, compose(robot_map, self.config.lidar.mount), shapes, self.np_random)
-                    ep.last_scan = scan
-                    if ep.perception is not None:
-                        ep.perception.add_scan(scan, robot_map, robot_odom)
-                else:
-                    assert ep.camera is not None
-                    pose = compose(robot_map, self.config.camera.mount_pose)
-                    cloud = ep.camera.capture(stamp, pose, shapes, ep.camera_rng)
-                    if ep.perception is not None:
-                        ep.perception.add_cloud(cloud, robot_map, robot_odom)
+        schedule = ep.schedules.get("lidar")
+        if schedule is None or (self.config.lidar.rotating and t1 > t0):  # the scan at reset: one instant
+            return []
+        requests = []
+        for stamp in _due(schedule, t0, t1):
+            robot_map = ep.world.robot_pose_at(stamp)
+            robot_odom = ep.odometry.pose_at(1.0 if t1 == t0 else (stamp - t0) / (t1 - t0))
+            sensor = compose(robot_map, self.config.lidar.mount)
+            requests.append(_ScanRequest(stamp, robot_map, robot_odom, sensor, ep.world.shapes_at(stamp)))
+        return requests
+
+    def _cast_requests(self, requests: list[_ScanRequest]) -> list[tuple[RayCaster, Pose, DynamicShapes]]:
+        """What :func:`mof_env.raycasting.cast_batch` casts for ``requests``: the lidar's casts in them."""
+        ep = self._episode
+        assert ep is not None
+        if not requests:
+            return []
+        lidar = ep.lidar
+        assert lidar is not None
+        # The lidar casts the shapes cut at its height; should it cast others, its own cast runs instead.
+        return [(lidar.caster, r.sensor_pose, r.shapes.cut_at(lidar.config.height)) for r in requests]
+
+    def _take_scans(self, requests: list[_ScanRequest]) -> None:
+        """Scan for each of ``requests`` in order, and give each scan to the detector."""
+        ep = self._episode
+        assert ep is not None
+        for r in requests:
+            assert ep.lidar is not None
+            scan = ep.lidar.scan(r.stamp, r.sensor_pose, r.shapes, self.np_random)
+            ep.last_scan = scan
+            if ep.perception is not None:
+                ep.perception.add_scan(scan, r.robot_map, r.robot_odom)
+
+    def _sense_rest(self, t0: float, t1: float) -> None:
+        """A rotating lidar's slices due in (t0, t1], then the camera's clouds due, each at its own stamp."""
+        ep = self._episode
+        assert ep is not None
+        if "lidar" in ep.schedules and self.config.lidar.rotating and t1 > t0:
+            self._sweep_lidar(t0, t1)
+        schedule = ep.schedules.get("camera")
+        if schedule is None:
+            return
+        assert ep.camera is not None
+        for stamp in _due(schedule, t0, t1):
+            robot_map = ep.world.robot_pose_at(stamp)
+            robot_odom = ep.odometry.pose_at(1.0 if t1 == t0 else (stamp - t0) / (t1 - t0))
+            pose = compose(robot_map, self.config.camera.mount_pose)
+            cloud = ep.camera.capture(stamp, pose, ep.world.shapes_at(stamp), ep.camera_rng)
+            if ep.perception is not None:
+                ep.perception.add_cloud(cloud, robot_map, robot_odom)
 
     def _sweep_lidar(self, t0: float, t1: float) -> None:
         """Start the rotating lidar's sweeps due in (t0, t1] and cast their slices due by t1, in time order.

@@ -5,11 +5,18 @@ compiled loop over beams and shapes (:func:`cast_loop`); without it,
 whole-array numpy operations (:func:`cast_arrays`). Both evaluate the same
 expressions in the same order (products and sums, no fused operations), so an
 episode does not depend on whether numba is there.
+
+:func:`cast_batch` casts the fans of many casters (one per world of a vector
+environment) in one compiled call; each caster's next :meth:`RayCaster.cast`
+from the same pose among the same shapes (the same objects, or equal
+geometry) then returns its share, bit for bit what it would have computed
+itself.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,6 +42,8 @@ class RayCaster:
         self.unit = np.ascontiguousarray(np.vstack((np.cos(angles), np.sin(angles))))
         self.reach = reach
         self.n = len(angles)
+        self._precast: _Precast | None = None
+        """A result of :func:`cast_batch` for the next :meth:`cast` (if from the same pose among the same shapes)."""
 
     def directions(self, yaw: float) -> np.ndarray:
         """Beam unit vectors (2, n) in the map frame for a sensor at ``yaw``."""
@@ -47,6 +56,17 @@ class RayCaster:
 
         Distances are +inf where a beam hits nothing; the obstacle index is -1 then.
         """
+        precast, self._precast = self._precast, None
+        if precast is not None and precast.matches(pose, shapes):
+            return precast.static, precast.dynamic, precast.ids(shapes) if with_ids else None
+        args = self.arguments(pose, shapes)
+        if COMPILED:
+            static, dynamic, ids = cast_loop(*args)  # the loop finds the ids at no extra cost
+            return static, dynamic, ids if with_ids else None
+        return cast_arrays(*args, with_ids=with_ids)
+
+    def arguments(self, pose: Pose, shapes: DynamicShapes) -> tuple:
+        """The arguments of :func:`cast_loop` / :func:`cast_arrays` for a sensor at ``pose`` among ``shapes``."""
         seg = self.segments
         walls = (seg.ax, seg.ay, seg.dx, seg.dy)
         if len(seg) > self.CULL_ABOVE:
@@ -54,16 +74,75 @@ class RayCaster:
             walls = tuple(column[near] for column in walls)
         headings = shapes.box_headings
         box_cos, box_sin = (np.cos(headings), np.sin(headings)) if headings.shape[0] else (headings, headings)
-        args = (
+        return (
             float(pose[0]), float(pose[1]), math.cos(pose[2]), math.sin(pose[2]), self.unit, *walls,
             shapes.box_centres, box_cos, box_sin, shapes.box_half_sizes,
             np.asarray(shapes.box_ids, dtype=np.intp), shapes.circle_centres, shapes.circle_radii,
             np.asarray(shapes.circle_ids, dtype=np.intp),
         )
-        if COMPILED:
-            static, dynamic, ids = cast_loop(*args)  # the loop finds the ids at no extra cost
-            return static, dynamic, ids if with_ids else None
-        return cast_arrays(*args, with_ids=with_ids)
+
+
+@dataclass(frozen=True, eq=False)
+class _Precast:
+    """A fan cast by :func:`cast_batch`: ranges and, per beam, the index of the shape hit (boxes, then circles)."""
+
+    pose: Pose
+    shapes: DynamicShapes
+    static: np.ndarray
+    dynamic: np.ndarray
+    hit: np.ndarray
+
+    def matches(self, pose: Pose, shapes: DynamicShapes) -> bool:
+        """Whether a cast from ``pose`` among ``shapes`` is this one (same objects, or equal values)."""
+        if tuple(pose) != tuple(self.pose):
+            return False
+        if shapes is self.shapes:
+            return True
+        mine = self.shapes
+        return all(np.array_equal(getattr(mine, name), getattr(shapes, name)) for name in _GEOMETRY)
+
+    def ids(self, shapes: DynamicShapes) -> np.ndarray:
+        """The obstacle ids of ``shapes`` hit per beam (-1: none)."""
+        ids = np.concatenate((np.asarray(shapes.box_ids, dtype=np.intp), np.asarray(shapes.circle_ids, dtype=np.intp)))
+        return np.where(self.hit >= 0, ids[np.maximum(self.hit, 0)] if ids.shape[0] else -1, -1)
+
+
+_GEOMETRY = ("circle_centres", "circle_radii", "box_centres", "box_headings", "box_half_sizes")
+"""The fields of :class:`DynamicShapes` a cast's ranges depend on."""
+
+
+def cast_batch(requests: list[tuple[RayCaster, Pose, DynamicShapes]]) -> None:
+    """Cast the fans of all ``requests`` (caster, sensor pose, shapes) at once; each caster keeps its result.
+
+    The caster's next ``cast`` from an equal pose among the same (or equal)
+    shapes returns it; any other call casts afresh, so a request that is not
+    the caster's next cast costs time, never a wrong range. One compiled call
+    when numba is there and the casters share their beams, else a cast each.
+    """
+    if not requests:
+        return
+    unit = requests[0][0].unit
+    columns = []
+    for caster, pose, shapes in requests:
+        args = list(caster.arguments(pose, shapes))
+        n_boxes = args[10].shape[0]
+        args[13] = np.arange(n_boxes, dtype=np.intp)  # ids: shape indices, read back through the caller's shapes
+        args[16] = np.arange(n_boxes, n_boxes + args[15].shape[0], dtype=np.intp)
+        columns.append(args)
+    shared = COMPILED and all(caster.unit.shape == unit.shape and np.array_equal(caster.unit, unit)
+                              for caster, _, _ in requests)
+    if shared:
+        sensors = np.array([args[:4] for args in columns])
+        walls, boxes, circles = (np.concatenate(([0], np.cumsum([len(args[k]) for args in columns]))).astype(np.intp)
+                                 for k in (5, 10, 15))
+        stacked = [np.concatenate([args[k] for args in columns]) for k in range(5, 17)]
+        static, dynamic, hit = cast_batch_loop(sensors, unit, walls, *stacked[:4], boxes, *stacked[4:9], circles,
+                                               *stacked[9:])
+        results = [(static[r], dynamic[r], hit[r]) for r in range(len(requests))]
+    else:
+        results = [cast_loop(*args) if COMPILED else cast_arrays(*args, with_ids=True) for args in columns]
+    for (caster, pose, shapes), (static_r, dynamic_r, hit_r) in zip(requests, results):
+        caster._precast = _Precast(pose, shapes, static_r, dynamic_r, hit_r)  # type: ignore[arg-type]
 
 
 def _rotated(unit: np.ndarray, c: float, s: float) -> np.ndarray:
@@ -111,13 +190,14 @@ def cast_arrays(
 
 
 @njit
-def cast_loop(
+def _cast_into(
     ox: float, oy: float, c: float, s: float, unit: np.ndarray,
     ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray,
     box_centres: np.ndarray, box_cos: np.ndarray, box_sin: np.ndarray, box_half_sizes: np.ndarray,
     box_ids: np.ndarray, circle_centres: np.ndarray, circle_radii: np.ndarray, circle_ids: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`cast_arrays` as one loop over beams and shapes (what numba compiles)."""
+    static: np.ndarray, dynamic: np.ndarray, ids: np.ndarray,
+) -> None:
+    """:func:`cast_arrays` as one loop over beams and shapes, into ``static``, ``dynamic`` and ``ids`` (n,)."""
     n, n_walls, n_boxes, n_circles = unit.shape[1], ax.shape[0], box_cos.shape[0], circle_radii.shape[0]
     # Per-shape terms that do not depend on the beam, as in the array version.
     n_faces = 2 * n_boxes
@@ -138,9 +218,8 @@ def cast_loop(
     face_cross = face_wx * fdy - face_wy * fdx
     circle_wx, circle_wy = circle_centres[:, 0] - ox, circle_centres[:, 1] - oy
     circle_c = circle_radii * circle_radii - (circle_wx * circle_wx + circle_wy * circle_wy)
-    static, dynamic = np.empty(n), np.empty(n)
-    ids = np.full(n, -1, dtype=np.intp)
     for i in range(n):
+        ids[i] = -1
         ex = c * unit[0, i] - s * unit[1, i]
         ey = s * unit[0, i] + c * unit[1, i]
         best = np.inf
@@ -162,6 +241,47 @@ def cast_loop(
                 if 0.0 < t < best:
                     best, ids[i] = t, circle_ids[k]
         dynamic[i] = best
+
+
+@njit
+def cast_loop(
+    ox: float, oy: float, c: float, s: float, unit: np.ndarray,
+    ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray,
+    box_centres: np.ndarray, box_cos: np.ndarray, box_sin: np.ndarray, box_half_sizes: np.ndarray,
+    box_ids: np.ndarray, circle_centres: np.ndarray, circle_radii: np.ndarray, circle_ids: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`cast_arrays` as one loop over beams and shapes (what numba compiles)."""
+    n = unit.shape[1]
+    static, dynamic, ids = np.empty(n), np.empty(n), np.empty(n, dtype=np.intp)
+    _cast_into(ox, oy, c, s, unit, ax, ay, dx, dy, box_centres, box_cos, box_sin, box_half_sizes, box_ids,
+               circle_centres, circle_radii, circle_ids, static, dynamic, ids)
+    return static, dynamic, ids
+
+
+@njit
+def cast_batch_loop(
+    sensors: np.ndarray, unit: np.ndarray, walls: np.ndarray, ax: np.ndarray, ay: np.ndarray, dx: np.ndarray,
+    dy: np.ndarray, boxes: np.ndarray, box_centres: np.ndarray, box_cos: np.ndarray, box_sin: np.ndarray,
+    box_half_sizes: np.ndarray, box_ids: np.ndarray, circles: np.ndarray, circle_centres: np.ndarray,
+    circle_radii: np.ndarray, circle_ids: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`cast_loop` for R sensors at once: static, moving ranges and ids (R, n).
+
+    ``sensors`` (R, 4) holds each sensor's x, y, heading cosine and sine;
+    sensor ``r`` meets the walls ``walls[r]:walls[r + 1]`` of the concatenated
+    wall columns, and likewise the boxes and circles (offsets of length R + 1).
+    """
+    r_count, n = sensors.shape[0], unit.shape[1]
+    static, dynamic = np.empty((r_count, n)), np.empty((r_count, n))
+    ids = np.empty((r_count, n), dtype=np.intp)
+    for r in range(r_count):
+        w0, w1, b0, b1, c0, c1 = walls[r], walls[r + 1], boxes[r], boxes[r + 1], circles[r], circles[r + 1]
+        _cast_into(
+            sensors[r, 0], sensors[r, 1], sensors[r, 2], sensors[r, 3], unit,
+            ax[w0:w1], ay[w0:w1], dx[w0:w1], dy[w0:w1], box_centres[b0:b1], box_cos[b0:b1], box_sin[b0:b1],
+            box_half_sizes[b0:b1], box_ids[b0:b1], circle_centres[c0:c1], circle_radii[c0:c1], circle_ids[c0:c1],
+            static[r], dynamic[r], ids[r],
+        )
     return static, dynamic, ids
 
 
@@ -185,4 +305,4 @@ def _segment_range(ex: float, ey: float, wx: float, wy: float, dx: float, dy: fl
     return t if t > 0.0 and 0.0 <= s <= 1.0 else np.inf
 
 
-__all__ = ["RayCaster", "cast_arrays", "cast_loop"]
+__all__ = ["RayCaster", "cast_arrays", "cast_batch", "cast_batch_loop", "cast_loop"]

@@ -9,6 +9,7 @@ import gymnasium as gym
 from mof_env.paper_cases import CASES
 
 ENTRY_POINT = "mof_env.env:MovingObstaclesEnv"
+VECTOR_ENTRY_POINT = "mof_env.vector_env:MovingObstaclesVectorEnv"
 
 
 def paper_case_id(case: str) -> str:
@@ -29,10 +30,12 @@ ENV_IDS: dict[str, dict[str, Any]] = {
 
 
 def register_envs() -> None:
-    """Register every id of :data:`ENV_IDS` (again registering an id is a no-op)."""
+    """Register every id of :data:`ENV_IDS` (again registering an id is a no-op), for ``gym.make`` and for
+    ``gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")`` (:mod:`mof_env.vector_env`)."""
     for env_id, kwargs in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=ENTRY_POINT, kwargs=kwargs, disable_env_checker=False)
+            gym.register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT, kwargs=kwargs,
+                         disable_env_checker=False)
 
 
-__all__ = ["ENV_IDS", "ENTRY_POINT", "paper_case_id", "register_envs"]
+__all__ = ["ENV_IDS", "ENTRY_POINT", "VECTOR_ENTRY_POINT", "paper_case_id", "register_envs"]
