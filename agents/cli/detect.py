@@ -2,10 +2,13 @@
 
 One bank per topic, the confidence enhancer when there are several, one JSON
 line per reported array (each topic's, and the fused one), optional PNG
-frames and a GIF of them, and a summary with rates and speed. The recordings
-carry no tf: each sensor's pose in ``base_link`` is its ``--mount`` (identity
-when not given) and the robot is taken as standing still, so ``odom`` and
-``map`` coincide with ``base_link``.
+frames and a GIF of them, and a summary with rates and speed.
+
+Each sensor's pose in ``base_link``, ``odom`` and ``map`` comes from the
+recording's ``/tf`` and ``/tf_static``, interpolated at each message's stamp,
+where the tree has it (see :class:`SensorPoses`): the mount from ``--mount``
+(else the origin) where the tree lacks it, ``odom`` from scan matching where
+the tree has no odometry, and ``map`` as ``odom`` where it has no map.
 """
 
 from __future__ import annotations
@@ -26,8 +29,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator, Mapping, NoReturn, Sequence, TextIO
 
 if TYPE_CHECKING:
-    from detector import Bank, BankConfig, MovingObjectArray
+    from detector import Bank, BankConfig, ConfidenceEnhancer, MovingObjectArray
     from detector.bag import BadMessage, BagReader, BagTopic, Recovery, SensorMessage
+    from detector.bag_tf import TfReading
+    from detector.scan_matching import ScanOdometry
+    from detector.transforms import TransformTree
     from detector.visual import FrameDrawer, GifWriter
 
 Pose2D = tuple[float, float, float]
@@ -41,6 +47,8 @@ DEFAULT_CLOUD_PROJECTION: dict[str, float | int] = dict(
 """Point clouds: keep points from 0.1 m below to 0.5 m above the sensor, 2 cm voxels, 180 deg in 360 bins,
 each bin the mean of its nearest surface (``detector.pointcloud.DEPTH_CAMERA_SURFACE``)."""
 DEFAULT_VIDEO_FPS = 10.0
+DEFAULT_TF_MAX_GAP = 0.5
+"""Longest time (s) between two transforms of a tf edge that a pose is interpolated across."""
 EXIT_DAMAGED, EXIT_USAGE = 1, 2
 EXIT_INTERRUPTED = 128 + signal.SIGINT
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
@@ -55,8 +63,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Run one detector bank per LaserScan / PointCloud2 topic of BAG (a ROS 1 .bag, a ROS 2 "
             "bag directory, or a .db3 / .mcap file), fuse the topics' confidences when there are "
-            "several, and print a summary. The robot is taken as standing still: each sensor's "
-            "pose in base_link, odom and map is its --mount."
+            "several, and print a summary. Each sensor's pose in base_link, odom and map comes from "
+            "the recording's /tf and /tf_static, interpolated at each message's stamp (never "
+            "extrapolated); where the tree lacks the sensor's mount, from --mount (else base_link's "
+            "origin); where it has no odom, from scan matching of each LaserScan topic (the robot "
+            "taken as standing still with --no-scan-matching, and for point clouds); where it has "
+            "no map, map is odom. The summary says where each frame came from."
         ),
         epilog=(
             "exit status: 0 done; 1 the recording is damaged past where it could be read (the summary "
@@ -103,7 +115,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--mount", dest="mounts", action="append", type=parse_mount, default=[],
         metavar="TOPIC=x,y,yaw",
-        help="pose of TOPIC's sensor on the robot (m, m, rad; repeatable; default: 0,0,0)",
+        help=(
+            "pose of TOPIC's sensor in base_link (m, m, rad; repeatable), used where the tf tree lacks "
+            "it (default: the tree's, else 0,0,0)"
+        ),
+    )
+    parser.add_argument(
+        "--no-scan-matching", dest="scan_matching", action="store_false",
+        help=(
+            "where the tf tree has no odom, take the robot as standing still instead of estimating "
+            "each LaserScan sensor's motion by scan matching (default: scan matching)"
+        ),
+    )
+    parser.add_argument(
+        "--tf-max-gap", type=float, default=DEFAULT_TF_MAX_GAP, metavar="SECONDS",
+        help=(
+            "longest time between two transforms of a tf edge that a pose is interpolated across; a "
+            "message in a longer gap gets no pose in the frames past it, counted in the summary "
+            "(default: %(default)s)"
+        ),
     )
     parser.add_argument(
         "--cloud-projection", type=Path, metavar="FILE.json",
@@ -152,6 +182,7 @@ def _run(args: argparse.Namespace) -> int:
         configs = load_configs(args.config)
         projection = load_projection(args.cloud_projection)
         mounts = _mount_table(args.mounts)
+        pose_options = PoseOptions(args.scan_matching, args.tf_max_gap)
         _check_outputs(args)
     except (ValueError, TypeError, OSError, ImportError) as err:  # config fields of the wrong type raise TypeError
         return _fail(err)
@@ -165,7 +196,9 @@ def _run(args: argparse.Namespace) -> int:
             return _fail(err)
         progress = not args.quiet and sys.stderr.isatty()
         with _stop_on_interrupt() as stopped:
-            summary = _detect(reader, chosen, configs, projection, mounts, sink, progress, stopped, started)
+            summary = _detect(
+                reader, chosen, configs, projection, mounts, pose_options, sink, progress, stopped, started
+            )
     if not args.quiet:
         stream = sys.stderr if args.out == "-" else sys.stdout
         print("\n".join(summary.lines()), file=stream)
@@ -333,7 +366,38 @@ def _choose(reader: BagReader, topics: Sequence[str], mounts: Mapping[str, Pose2
     return chosen
 
 
+@dataclass(frozen=True)
+class PoseOptions:
+    """Where sensor poses may come from: scan matching where the tf tree has no odom, and tf's longest gap (s)."""
+
+    scan_matching: bool = True
+    tf_max_gap: float = DEFAULT_TF_MAX_GAP
+
+    def __post_init__(self) -> None:
+        from detector.validation import check_bool, check_number
+
+        check_bool("--no-scan-matching", self.scan_matching)
+        check_number("--tf-max-gap", self.tf_max_gap, 0.0, 3600.0, low_open=True)
+
+
 # ------------------------------------------------------------------ the run
+@dataclass
+class FrameTally:
+    """Where one frame's sensor poses came from for a topic, and the messages that got none."""
+
+    source: str = ""
+    posed: int = 0
+    missing: int = 0
+    first_missing: str = ""
+
+    def line(self, frame: str) -> str:
+        """One summary line: the frame, its source, and the messages without a pose with the first reason."""
+        text = f"  {frame}: {self.source}; {self.posed} posed"
+        if self.missing:
+            text += f", {self.missing} without a pose (first {self.first_missing})"
+        return text
+
+
 @dataclass
 class TopicTally:
     """What happened to one topic during a run."""
@@ -348,6 +412,12 @@ class TopicTally:
     arrays: int = 0
     objects: int = 0
     bank_size: int | None = None
+    frames: dict[str, FrameTally] = field(default_factory=dict)
+    """Per frame (base_link, odom, map), where the sensor's poses came from."""
+    notes: list[str] = field(default_factory=list)
+    """What the tf tree lacked for this topic, and what was done instead."""
+    unfused: int = 0
+    """Arrays with objects but no map pose (in a tf gap), not fused with the other topics."""
 
 
 @dataclass(frozen=True)
@@ -373,6 +443,8 @@ class DetectSummary:
     interrupted: bool = False
     damage: str = ""
     """Why reading stopped before the end of the recording, when its storage broke."""
+    tf: TfReading | None = None
+    """The recording's tf tree and what went into it."""
 
     @property
     def speedup(self) -> float:
@@ -385,6 +457,8 @@ class DetectSummary:
         out = [f"recording: {self.bag.name} ({span:.1f} s)"]
         if self.recovery is not None:
             out.append(self.recovery.describe())
+        if self.tf is not None:
+            out.extend(tf_lines(self.tf))
         for name, t in self.topics.items():
             kind = t.msgtype.rsplit("/", 1)[-1]
             unreadable = f"{t.unreadable} unreadable, " if t.unreadable else ""
@@ -397,6 +471,10 @@ class DetectSummary:
                 out.append(f"  first unreadable (skipped): {t.first_unreadable}")
             if t.first_rejection:
                 out.append(f"  first rejection: {t.first_rejection}")
+            out.extend(f"  {note}" for note in t.notes)
+            out.extend(tally.line(frame) for frame, tally in t.frames.items())
+            if t.unfused:
+                out.append(f"  {t.unfused} arrays without a map pose were not fused with the other topics")
         out.append(
             f"reported: {self.arrays_written} arrays with {self.objects_written} objects "
             f"({_rate(self.arrays_written, span)})"
@@ -419,6 +497,20 @@ class DetectSummary:
         return out
 
 
+def tf_lines(tf: TfReading) -> list[str]:
+    """What the summary says of the recording's tf: its topics and frames, and what was wrong with them."""
+    if not tf.topics:
+        return ["tf: none in the recording"]
+    topics = ", ".join(f"{t.name} ({t.count} msgs)" for t in tf.topics)
+    out = [f"tf: {topics}: {tf.transforms} transforms, frames {', '.join(tf.tree.frames) or 'none'}"]
+    if tf.unreadable:
+        out.append(f"  {tf.unreadable} tf messages unreadable (skipped), first {tf.first_unreadable}")
+    if tf.refused:
+        out.append(f"  {tf.refused} transforms refused (skipped), first {tf.first_refusal}")
+    out.extend(f"  {line}" for line in tf.jumps())
+    return out
+
+
 def detect_recording(
     bag: Path,
     topics: Sequence[str] = (),
@@ -431,12 +523,15 @@ def detect_recording(
     video: Path | None = None,
     video_fps: float = DEFAULT_VIDEO_FPS,
     progress: bool = False,
+    pose_options: PoseOptions = PoseOptions(),
 ) -> DetectSummary:
     """Run the detector over ``topics`` of ``bag`` (all sensor topics when empty).
 
     Writes a JSON line per reported array to ``out`` (each topic's, and with
     several topics the enhancer's, fused over them), a PNG per reported array
-    to ``frames_dir`` and the frames as a GIF to ``video``.
+    to ``frames_dir`` and the frames as a GIF to ``video``. Sensor poses
+    come from the recording's tf, ``mounts`` and scan matching as ``mof
+    detect`` takes them (see :class:`SensorPoses`).
     """
     from detector.bag import BagReader
 
@@ -447,7 +542,9 @@ def detect_recording(
     with BagReader(bag) as reader:
         chosen = _choose(reader, topics, mounts)
         with _Sink.open(out, frames_dir, video, video_fps) as sink:
-            return _detect(reader, chosen, configs, projection, mounts, sink, progress, lambda: False, started)
+            return _detect(
+                reader, chosen, configs, projection, mounts, pose_options, sink, progress, lambda: False, started
+            )
 
 
 def _detect(
@@ -456,19 +553,34 @@ def _detect(
     configs: Mapping[str, BankConfig],
     projection: Mapping[str, object],
     mounts: Mapping[str, Pose2D],
+    pose_options: PoseOptions,
     sink: _Sink,
     progress: bool,
     stopped: Callable[[], bool],
     started: float,
 ) -> DetectSummary:
-    """Feed the chosen topics' messages to their banks until the end, damage or a stop.
+    """Read the recording's tf, then feed the chosen topics' messages to their banks until the end, damage or a stop.
 
     ``started``: when the run began (``time.perf_counter()``), for its wall time.
     """
     from detector import ConfidenceEnhancer
     from detector.bag import BagError
+    from detector.bag_tf import read_tf
 
-    runs = {t.name: _TopicRun(t, configs[t.msgtype], projection, _poses(mounts.get(t.name))) for t in chosen}
+    try:
+        tf = read_tf(reader, max_gap=pose_options.tf_max_gap)
+    except BagError as err:  # the storage broke while reading tf: go on as if the recording had none
+        tf = None
+        tf_damage = f"reading tf (the run went on without it): {err}"
+    else:
+        tf_damage = ""
+    tree = tf.tree if tf is not None and tf.transforms else None
+    runs = {
+        t.name: _TopicRun(
+            t, configs[t.msgtype], projection, SensorPoses(tree, mounts.get(t.name), pose_options.scan_matching)
+        )
+        for t in chosen
+    }
     enhancer = ConfidenceEnhancer(list(runs)) if len(runs) > 1 else None
     total = sum(t.count for t in chosen)
     damage, interrupted = "", False
@@ -485,7 +597,7 @@ def _detect(
                 topic_run = runs[msg.topic]
                 array = topic_run.add(msg)
                 if array is not None:
-                    fused = enhancer.add(msg.topic, array) if enhancer is not None else None
+                    fused = _fuse(enhancer, topic_run, array)
                     if len(array):
                         sink.report(topic_run, array, fused)
                 advance()
@@ -494,6 +606,7 @@ def _detect(
                     break
         except BagError as err:
             damage = str(err)
+    damage = damage or tf_damage
     return DetectSummary(
         bag=reader.path,
         topics={name: r.tally for name, r in runs.items()},
@@ -508,7 +621,20 @@ def _detect(
         recovery=reader.recovery,
         interrupted=interrupted,
         damage=damage,
+        tf=tf,
     )
+
+
+def _fuse(
+    enhancer: ConfidenceEnhancer | None, topic_run: _TopicRun, array: MovingObjectArray
+) -> MovingObjectArray | None:
+    """The enhancer's version of ``array``; None with one topic, or when the array has objects but no map pose."""
+    if enhancer is None:
+        return None
+    if len(array) and enhancer.frame not in array.frames:
+        topic_run.tally.unfused += 1
+        return None
+    return enhancer.add(topic_run.topic.name, array)
 
 
 @dataclass
@@ -587,12 +713,15 @@ def _json_line(topic: str, array: MovingObjectArray) -> str:
 
 @dataclass
 class _TopicRun:
-    """One topic's bank, fixed poses and tally; the bank is built from the first message."""
+    """One topic's bank, sensor poses and tally; the bank is built from the first message.
+
+    ``poses``: where each message's sensor poses come from, or one fixed set of poses for every message.
+    """
 
     topic: BagTopic
     config: BankConfig
     projection: Mapping[str, object]
-    poses: Mapping[str, Pose2D]
+    poses: SensorPoses | Mapping[str, Pose2D]
     bank: Bank | None = None
     tally: TopicTally = field(init=False)
 
@@ -606,7 +735,8 @@ class _TopicRun:
             if self.bank is None:
                 self.bank = _make_bank(self.config, self.projection, msg)
                 self.tally.frame_id = msg.frame_id
-            array = _feed(self.bank, msg, self.poses)
+            poses = self.poses.at(msg, self.tally) if isinstance(self.poses, SensorPoses) else self.poses
+            array = _feed(self.bank, msg, poses)
         except ValueError as err:
             self.tally.rejected += 1
             if not self.tally.first_rejection:
@@ -624,6 +754,161 @@ class _TopicRun:
         if not self.tally.first_unreadable:
             number = self.tally.messages + self.tally.unreadable
             self.tally.first_unreadable = f"message {number} (recorded at {bad.record_time:.3f} s): {bad.reason}"
+
+
+BASE, ODOM, MAP = WORLD_AND_BASE_FRAMES
+
+
+class SensorPoses:
+    """One topic's sensor pose in ``base_link``, ``odom`` and ``map`` at each message's stamp.
+
+    - ``base_link``: from the tf tree where it links ``base_link`` and the
+      message's frame; else the ``mount`` (``--mount``), else the origin.
+    - ``odom`` and ``map``: from the tree where it links them to the sensor's
+      frame, or to ``base_link`` (then composed with the mount).
+    - ``odom`` where the tree has none: the sensor's motion from scan matching
+      (:class:`detector.scan_matching.ScanOdometry`, LaserScan only, starting
+      at the first scan's base_link pose); without it (``scan_matching``
+      False, or a point cloud) the robot is taken as standing still.
+    - ``map`` where the tree has none: the ``odom`` pose.
+
+    Poses are interpolated at each stamp, never extrapolated: a stamp outside
+    a tf edge's transforms, or in a gap longer than the tree's ``max_gap``,
+    gets no pose in the frames past that edge (counted in the tally).
+    """
+
+    def __init__(self, tree: TransformTree | None, mount: Pose2D | None, scan_matching: bool = True) -> None:
+        self.tree = tree
+        self.mount = mount
+        self.scan_matching = scan_matching
+        self._plans: dict[str, list[tuple[str, Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]]]] = {}
+        self._odometry: ScanOdometry | None = None
+        self._odometry_origin: Pose2D | None = None
+
+    def at(self, msg: SensorMessage, tally: TopicTally) -> dict[str, Pose2D]:
+        """The sensor's poses for ``msg``; frames without one are left out and counted in ``tally.frames``."""
+        plan = self._plans.get(msg.frame_id)
+        if plan is None:
+            plan = self._plans[msg.frame_id] = self._plan(msg, tally)
+        poses: dict[str, Pose2D] = {}
+        for frame, pose_of in plan:
+            pose = pose_of(msg, poses)
+            frame_tally = tally.frames[frame]
+            if isinstance(pose, str):
+                frame_tally.missing += 1
+                frame_tally.first_missing = frame_tally.first_missing or f"t = {msg.stamp:.3f} s: {pose}"
+            else:
+                frame_tally.posed += 1
+                poses[frame] = pose
+        return poses
+
+    # ------------------------------------------------------------ planning
+    def _plan(
+        self, msg: SensorMessage, tally: TopicTally
+    ) -> list[tuple[str, Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]]]:
+        """How each frame's pose is found for messages of ``msg``'s frame; sources and notes go to ``tally``."""
+        from detector.bag import ScanMessage
+        from detector.transforms import compose
+
+        sensor = msg.frame_id.lstrip("/")
+        mount = self.mount or (0.0, 0.0, 0.0)
+        given = "--mount" if self.mount is not None else "0,0,0 (no --mount)"
+        plan: list[tuple[str, Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]]] = []
+
+        def source(frame: str, text: str) -> None:
+            tally.frames.setdefault(frame, FrameTally()).source = text
+
+        if self._linked(BASE, sensor):
+            plan.append((BASE, self._tf(BASE, sensor)))
+            source(BASE, f"tf ({BASE} -> {sensor})")
+            if self.mount is not None:
+                tally.notes.append(f"--mount ignored: the tf tree has {BASE} -> {sensor}")
+            base_from_tf = True
+        else:
+            plan.append((BASE, lambda _m, _p: mount))
+            source(BASE, given)
+            if self.tree is not None:
+                tally.notes.append(
+                    f"the tf tree does not link {BASE} and the sensor's frame {sensor!r} "
+                    f"(frames: {', '.join(self.tree.frames)}): the mount is {given}"
+                )
+            base_from_tf = False
+        for frame in (ODOM, MAP):
+            if self._linked(frame, sensor):
+                plan.append((frame, self._tf(frame, sensor)))
+                source(frame, f"tf ({frame} -> {sensor})")
+            elif not base_from_tf and self._linked(frame, BASE):
+                plan.append((frame, self._tf_with_mount(frame, mount, compose)))
+                source(frame, f"tf ({frame} -> {BASE}) with the mount {given}")
+            elif frame == ODOM and self.scan_matching and isinstance(msg, ScanMessage):
+                plan.append((frame, self._matched))
+                source(frame, "scan matching (no odom in the tf tree)")
+            elif frame == ODOM:
+                plan.append((frame, _same_as(BASE)))
+                why = "scan matching off" if not self.scan_matching else "no scan matching of point clouds"
+                source(frame, f"standing still: as {BASE} (no odom in the tf tree; {why})")
+            else:
+                plan.append((frame, _same_as(ODOM)))
+                source(frame, f"as {ODOM} (no map in the tf tree)")
+        return plan
+
+    def _linked(self, target: str, source: str) -> bool:
+        tree = self.tree
+        return tree is not None and target in tree.frames and source in tree.frames and tree.can_transform(target, source)
+
+    # ------------------------------------------------------------ sources
+    def _tf(self, target: str, sensor: str) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
+        from detector.transforms import TransformError
+
+        tree = self.tree
+        assert tree is not None
+
+        def pose_of(msg: SensorMessage, _poses: dict[str, Pose2D]) -> Pose2D | str:
+            try:
+                return tree.lookup(target, sensor, msg.stamp)
+            except TransformError as err:
+                return str(err)
+
+        return pose_of
+
+    def _tf_with_mount(
+        self, target: str, mount: Pose2D, compose: Callable[[Pose2D, Pose2D], Pose2D]
+    ) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
+        base_pose = self._tf(target, BASE)
+
+        def pose_of(msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
+            pose = base_pose(msg, poses)
+            return pose if isinstance(pose, str) else compose(pose, mount)
+
+        return pose_of
+
+    def _matched(self, msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
+        """The sensor's pose in odom from scan matching, starting at its first scan's base_link pose."""
+        from detector.bag import ScanMessage
+        from detector.scan_matching import ScanOdometry
+        from detector.segmentation import ScanGeometry
+        from detector.transforms import compose
+
+        assert isinstance(msg, ScanMessage)
+        geometry = ScanGeometry(msg.angle_min, msg.angle_increment, msg.ranges.shape[0])
+        if self._odometry is None:
+            if BASE not in poses:
+                return f"no {BASE} pose to start scan matching from"
+            self._odometry, self._odometry_origin = ScanOdometry(geometry), poses[BASE]
+        elif geometry != self._odometry.geometry:
+            return "its beam geometry differs from the first scan's: not scan matched"
+        estimate = self._odometry.update(msg.ranges)
+        if estimate is None:
+            return "scan matching failed (too few points, or a scene leaving a direction free)"
+        assert self._odometry_origin is not None
+        return compose(self._odometry_origin, estimate)
+
+
+def _same_as(frame: str) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
+    def pose_of(_msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
+        return poses[frame] if frame in poses else f"as {frame}, which has none"
+
+    return pose_of
 
 
 def _make_bank(config: BankConfig, projection: Mapping[str, object], msg: SensorMessage) -> Bank:

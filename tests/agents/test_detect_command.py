@@ -89,9 +89,16 @@ def test_leg_tracker_recording_gives_sound_json_lines_and_a_matching_summary(
             assert 0.0 < obj["distance"] <= RANGE_MAX
             # the centre estimate lies at most about one width behind the visible surface
             assert np.hypot(*obj["position"]) <= RANGE_MAX + obj["seen_width"]
-            # no mount given: the sensor sits at the origin of base_link, odom and map
-            assert obj["frames"]["map"]["position"] == pytest.approx(obj["position"])
+            # no tf and no mount: the sensor sits at base_link's origin; scan matching finds
+            # the robot standing still (to a centimetre or so), and map is odom
+            assert obj["frames"]["base_link"]["position"] == pytest.approx(obj["position"])
+            np.testing.assert_allclose(obj["frames"]["map"]["position"], obj["position"], atol=0.03)
+            assert obj["frames"]["map"]["position"] == obj["frames"]["odom"]["position"]
             assert obj["frames"]["map"]["speed"] >= 0.1  # th_speed_min
+    assert "tf: none in the recording" in stdout
+    assert "  base_link: 0,0,0 (no --mount); 1265 posed" in stdout
+    assert "  odom: scan matching (no odom in the tf tree); 1265 posed" in stdout
+    assert "  map: as odom (no map in the tf tree); 1265 posed" in stdout
 
 
 def test_two_scanners_are_fused_with_their_mounting_poses(
@@ -130,9 +137,10 @@ def test_two_scanners_are_fused_with_their_mounting_poses(
         for array in by_topic[origin]:
             for obj in array["objects"]:
                 assert np.hypot(*obj["position"]) <= RANGE_MAX + obj["seen_width"]
-                for frame in ("base_link", "map"):
-                    expected = rotate(mount, obj["position"])
-                    np.testing.assert_allclose(obj["frames"][frame]["position"], expected, atol=1e-9)
+                expected = rotate(mount, obj["position"])
+                np.testing.assert_allclose(obj["frames"]["base_link"]["position"], expected, atol=1e-9)
+                # scan matching finds the robot standing still, to within a centimetre or so
+                np.testing.assert_allclose(obj["frames"]["map"]["position"], expected, atol=0.02)
 
     # The front scanner read alone gives exactly the front topic's lines, and no fused ones.
     status, _, _ = run_detect([bag, "--topic", "/front_scan", "--out", str(front_out), "--quiet", *MOUNTS[:2]], capsys)
@@ -203,6 +211,10 @@ def _cloud(stamp: float) -> object:
     )
 
 
+STILL = ["--no-scan-matching"]
+"""The scene's round wall leaves the sensor's turn free, so scan matching fails there: the sensor stands still."""
+
+
 def write_scene(path: Path, *, cloud: bool, faults: bool = False) -> None:
     """30 scans at 10 Hz from t = 100 s (and clouds 0.05 s after each); ``faults`` spoils two scans."""
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
@@ -231,7 +243,7 @@ def test_a_crossing_object_is_found_where_and_as_fast_as_it_moves(
     scene: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out, frames = tmp_path / "objects.jsonl", tmp_path / "frames"
-    status, stdout, _ = run_detect([str(scene), "--out", str(out), "--frames-dir", str(frames)], capsys)
+    status, stdout, _ = run_detect([str(scene), "--out", str(out), "--frames-dir", str(frames), *STILL], capsys)
     assert status == 0
     lines = json_lines(out)
     assert {a["origin_node_name"] for a in lines} == {"/scan", "/cloud"}
@@ -259,7 +271,7 @@ def test_the_paper_preset_reports_the_visible_surface_not_the_centre(
     scene: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "paper.jsonl"
-    status, _, _ = run_detect([str(scene), "--topic", "/scan", "--config", "paper", "--out", str(out)], capsys)
+    status, _, _ = run_detect([str(scene), "--topic", "/scan", "--config", "paper", "--out", str(out), *STILL], capsys)
     assert status == 0
     lines = json_lines(out)
     assert lines
@@ -276,7 +288,7 @@ def test_a_json_config_is_used_for_the_banks(
 ) -> None:
     config = tmp_path / "bank.json"
     config.write_text(json.dumps({"bank_size": 3, "th_conf_min": 0.0}))
-    status, stdout, _ = run_detect([str(scene), "--topic", "/scan", "--config", str(config)], capsys)
+    status, stdout, _ = run_detect([str(scene), "--topic", "/scan", "--config", str(config), *STILL], capsys)
     assert status == 0
     assert "/scan [LaserScan, frame laser, bank 3]" in stdout
     # a bank of 3 reports from the third scan on
