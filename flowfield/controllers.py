@@ -37,9 +37,10 @@ def _wrap(angle: float) -> float:
 class UnicycleController:
     """Turn towards the field with a bounded rate; stop and turn on the spot when the error is large.
 
-    When the field points behind the robot although the path (the attraction)
-    lies ahead, something pushes it back: with ``reverse_speed`` > 0 it backs
-    away straight, instead of standing in the way.
+    When the field points behind the robot (within ``turn_in_place_angle`` of
+    straight back) although the path (the attraction) lies ahead, something
+    pushes it back: with ``reverse_speed`` > 0 it backs away straight,
+    instead of standing in the way.
     """
 
     kinematics = "unicycle"
@@ -59,7 +60,10 @@ class UnicycleController:
             v = speed_limit(cfg, math.hypot(fx, fy), clearance, goal_distance) * math.cos(error)
             return UnicycleCommand(v, _bounded(cfg, error))
         path_error = _wrap(math.atan2(attraction[1], attraction[0]) - yaw)
-        if cfg.reverse_speed > 0.0 and abs(error) > 0.5 * math.pi and abs(path_error) <= cfg.turn_in_place_angle:
+        # backs away only when the field points well behind: just past sideways, backing is too slow to help and
+        # the robot would stand still instead of turning
+        behind = abs(error) >= math.pi - cfg.turn_in_place_angle
+        if cfg.reverse_speed > 0.0 and behind and abs(path_error) <= cfg.turn_in_place_angle:
             # no clearance slow-down: backing away is how the robot gains clearance
             speed = cfg.v_max * math.tanh(math.hypot(fx, fy) / cfg.field_speed_scale) * -math.cos(error)
             # straight back: turning while backing let crossing movers catch the robot more often (measured)

@@ -167,3 +167,15 @@ def test_planner_replaces_a_command_that_runs_into_a_crossing_object():
     far = (np.array([[7.0, 12.0]]), np.array([[1.5, 0.0]]))
     assert planner(FlowFieldConfig()).command((10.0, 5.0, 0.0), (0.0, 1.0), *far) == \
         planner(FlowFieldConfig(governor_horizon=0.0)).command((10.0, 5.0, 0.0), (0.0, 1.0), *far)
+
+
+def test_a_unicycle_with_the_field_just_past_sideways_turns_instead_of_standing():
+    # reproducer: in a doorway the field pointed 90.4 degrees from the heading, the path ahead; backing at
+    # -cos(error) of the speed was ~0 m/s with no turn, and the robot stood there until the time ran out
+    controller = UnicycleController(ControllerConfig(v_max=1.0, w_max=2.0, reverse_speed=0.4))
+    yaw = 0.826
+    field = (-0.836, 0.77)                                                   # 137.4 degrees
+    v, w = controller.command(field, (0.005, 0.748), yaw, clearance=0.3, goal_distance=1.0)
+    assert abs(w) > 1.0 and v == 0.0                                         # turns towards the field
+    v, w = controller.command((-1.0, 0.0), (1.0, 0.0), 0.0, clearance=0.3, goal_distance=1.0)
+    assert v < -0.3 and w == 0.0                                             # straight behind: backs away
