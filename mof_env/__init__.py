@@ -1,6 +1,7 @@
 """A pymunk world with moving obstacles, simulated lidar and depth camera, the detector in the loop, and Gymnasium envs.
 
-Importing the package registers the ``mof_env/...`` ids for ``gym.make``.
+Importing the package registers the ``mof_env/...`` ids for ``gym.make`` and, as batches of worlds stepped in
+one process, for ``gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")``.
 """
 
 from mof_env.behaviours import Arc, Conveyor, Hold, RandomWaypoints, Script, Straight, Timeline, Waypoints
@@ -15,6 +16,7 @@ from mof_env.odometry import OdometryConfig
 from mof_env.perception import DetectorConfig, Detections
 from mof_env.registration import ENV_IDS, register_envs
 from mof_env.robot import RobotConfig
+from mof_env.vector_env import MovingObstaclesVectorEnv
 from mof_env.world import Collision, GroundTruth, World
 
 register_envs()
@@ -36,6 +38,7 @@ __all__ = [
     "Lidar",
     "LidarConfig",
     "MovingObstaclesEnv",
+    "MovingObstaclesVectorEnv",
     "ObstacleSpec",
     "Obstacles",
     "OdometryConfig",

@@ -10,7 +10,7 @@ from typing import Any
 from agents.catalogue import ALGORITHMS, PERCEPTIONS, SCENARIO_ALIASES, SCENARIO_IDS
 from agents.training.config import DEFAULTS, POLICY_NETS
 
-CONFIG_KEYS = ("algo", "env_id", "perception", "total_timesteps", "n_envs", "seed", "eval_freq", "eval_episodes",
+CONFIG_KEYS = ("algo", "env_id", "perception", "total_timesteps", "n_envs", "workers", "vector_env", "seed", "eval_freq", "eval_episodes",
                "checkpoint_freq", "tensorboard", "progress_bar", "hyperparams", "env_config", "residual", "policy_net")
 """TrainConfig fields the command line sets (over those of --config)."""
 
@@ -36,8 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "train",
         help="train a PPO or SAC agent (Stable-Baselines3)",
         description=(
-            "Train a Stable-Baselines3 agent on a registered environment in parallel worker processes, "
-            "with evaluation on fixed validation seeds, checkpoints and progress on standard error. "
+            "Train a Stable-Baselines3 agent on a registered environment, its worlds stepped as one batch "
+            "(or a batch per worker process, --workers), with evaluation on fixed validation seeds, checkpoints and progress on standard error. "
             "The settings are checked before anything is written; then OUT receives model.zip, config.json "
             "(the exact settings, the steps asked and run, and library versions), best/, eval/, "
             "checkpoints/ and, with --tensorboard, tensorboard/. Options given on the command line "
@@ -60,7 +60,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "count that is not a multiple is rounded up, and the count is printed before "
                              f"training (default: {d.total_timesteps})")
     parser.add_argument("--n-envs", type=int, metavar="N",
-                        help=f"parallel environments, in worker processes when more than one (default: {d.n_envs})")
+                        help="worlds trained on at once, stepped as one batch (or split over --workers); PPO's "
+                             f"rollouts hold n_steps x N steps (default: {d.n_envs})")
+    parser.add_argument("--workers", type=int, metavar="K",
+                        help="worker processes, each stepping its share of the N worlds as a batch: one per core "
+                             f"helps (default: {d.workers}, all in the training process)")
+    parser.add_argument("--single-envs", dest="vector_env", action="store_const", const=False,
+                        help="step each env alone, one spawned process per env when N > 1, as before batches "
+                             "(residual agents always do; default: batches)")
     parser.add_argument("--seed", type=int, metavar="N",
                         help=f"seed of the network's initialisation and of the training episodes (default: {d.seed})")
     parser.add_argument("--eval-freq", type=int, metavar="STEPS",

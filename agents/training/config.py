@@ -31,6 +31,13 @@ class TrainConfig:
     total_timesteps: int = 200_000
     """Environment steps asked for; training runs whole rollouts, so it may run a few more (see ``runs``)."""
     n_envs: int = 2
+    """Worlds trained on at once (SB3's ``n_envs``: PPO's rollouts hold ``n_steps`` x ``n_envs`` steps)."""
+    workers: int = 1
+    """Processes the worlds are stepped in, each holding a batch of them (1: all in the training process)."""
+    vector_env: bool = True
+    """Step the worlds in batches (:mod:`mof_env.vector_env`); False: each env alone, one spawned process per
+    env when more than one (SB3's ``SubprocVecEnv``), as residual agents and ids without a vector entry point
+    always are."""
     seed: int = 0
     eval_freq: int = 20_000
     """Environment steps (all envs together) between evaluations; 0: no evaluation."""
@@ -57,6 +64,8 @@ class TrainConfig:
                 raise TypeError(f"{name} must be a mapping, got {type(getattr(self, name)).__name__}")
         check_int("total_timesteps", self.total_timesteps, 1, 10**10)
         check_int("n_envs", self.n_envs, 1, SEED_STRIDE)
+        check_int("workers", self.workers, 1, self.n_envs)
+        check_bool("vector_env", self.vector_env)
         check_int("seed", self.seed, 0, 10**6)
         check_int("eval_freq", self.eval_freq, 0, 10**10)
         check_int("eval_episodes", self.eval_episodes, 1, 10_000)
@@ -66,6 +75,9 @@ class TrainConfig:
         check_int("torch_threads", self.torch_threads, 1, 256)
         check_number("residual", self.residual, 0.0, 2.0)
         check_choice("policy_net", self.policy_net, POLICY_NETS)
+        if self.workers > 1 and (not self.vector_env or self.residual):
+            raise ValueError(f"workers ({self.workers}) hold batches of worlds: they need vector_env True and no "
+                             "residual (without batches, n_envs > 1 runs one process per env)")
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> TrainConfig:

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import gymnasium as gym
 
-from agents.envs import OBJECT_PARTS, check_env_id, make_env
+from agents.envs import OBJECT_PARTS, check_env_id, env_kwargs, make_env, qualified_id
 from agents.policies.residual import ResidualFlowField
 from agents.seeds import TRAIN_START, validation_seeds
 from agents.training.config import ALGORITHMS, SEED_STRIDE, TrainConfig
@@ -38,6 +38,8 @@ from agents.training.config import ALGORITHMS, SEED_STRIDE, TrainConfig
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.vec_env import VecEnv
+
+    from mof_env.vector_env import MovingObstaclesVectorEnv
 
 SET_BY_THE_RUN = ("policy", "env", "seed", "tensorboard_log", "verbose", "device", "_init_setup_model")
 """Constructor keywords of an algorithm that the run sets itself (not ``hyperparams``)."""
@@ -91,15 +93,39 @@ def _eval_env(config: TrainConfig) -> gym.Env:
     return FixedSeeds(_train_env(config), validation_seeds(config.eval_episodes))
 
 
+def batched(config: TrainConfig) -> bool:
+    """Whether ``config``'s worlds are stepped in batches: ``vector_env``, no residual, an id with a vector entry point."""
+    if not config.vector_env or config.residual:
+        return False
+    import mof_env  # noqa: F401 - registers the project's environments
+
+    return gym.spec(qualified_id(config.env_id).rpartition(":")[2]).vector_entry_point is not None
+
+
+def _train_batch(config: TrainConfig, num_envs: int) -> MovingObstaclesVectorEnv:
+    """``num_envs`` training worlds in one batch, with the compact ``info`` unless ``env_config`` says otherwise."""
+    kwargs = env_kwargs(config.perception, {"info": "compact"} | dict(config.env_config))
+    return gym.make_vec(qualified_id(config.env_id), num_envs=num_envs, vectorization_mode="vector_entry_point",
+                        **kwargs).unwrapped
+
+
 def make_vec_env(config: TrainConfig) -> VecEnv:
-    """``n_envs`` training environments: in spawned worker processes when more than one, seeded from the train range."""
+    """The ``n_envs`` training environments, seeded from the train range: batched worlds (:func:`batched`) in
+    this process or spread over ``workers`` spawned ones; else single envs, in spawned processes when more than one."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    factories = [functools.partial(_train_env, config) for _ in range(config.n_envs)]
-    if config.n_envs == 1:
-        vec: VecEnv = DummyVecEnv(factories)
+    from agents.training.vector import BatchVecEnv, WorkerBatches
+
+    vec: VecEnv
+    if batched(config):
+        make = functools.partial(_train_batch, config)
+        vec = BatchVecEnv(make(config.n_envs)) if config.workers == 1 else WorkerBatches(make, config.n_envs,
+                                                                                          config.workers)
+    elif config.n_envs == 1:
+        vec = DummyVecEnv([functools.partial(_train_env, config)])
     else:
-        vec = SubprocVecEnv(factories, start_method="spawn")
+        vec = SubprocVecEnv([functools.partial(_train_env, config) for _ in range(config.n_envs)],
+                            start_method="spawn")
     vec.seed(TRAIN_START + config.seed * SEED_STRIDE)
     return VecMonitor(vec)
 
@@ -339,6 +365,6 @@ def train(config: TrainConfig, out_dir: Path) -> TrainResult:
     return prepare(config).train(out_dir)
 
 
-__all__ = ["ALGORITHMS", "FixedSeeds", "algorithm_kwargs", "attention_objects", "SEED_STRIDE", "TrainConfig", "TrainResult", "Trainer", "algorithm_class",
+__all__ = ["ALGORITHMS", "FixedSeeds", "algorithm_kwargs", "attention_objects", "SEED_STRIDE", "TrainConfig", "TrainResult", "Trainer", "algorithm_class", "batched",
            "build_model", "check_hyperparams", "collection_round", "make_vec_env", "planned_timesteps", "prepare",
            "train", "valid_hyperparams", "versions"]

@@ -92,7 +92,7 @@ def test_sac_trains_and_acts(tmp_path):
     assert env.action_space.contains(policy.predict(obs, info))
 
 
-def test_mof_train_runs_worker_processes(tmp_path, capsys):
+def test_mof_train_steps_its_envs_as_one_batch(tmp_path, capsys):
     status = main(["train", "--out", str(tmp_path), "--timesteps", "128", "--n-envs", "2", "--eval-freq", "0",
                    "--checkpoint-freq", "0", "--no-progress", "--perception", "oracle",
                    "--hyperparams", json.dumps(TINY_PPO | {"n_steps": 64, "batch_size": 32}),
@@ -101,6 +101,7 @@ def test_mof_train_runs_worker_processes(tmp_path, capsys):
     assert "128 steps (128 asked) in" in capsys.readouterr().out
     saved = json.loads((tmp_path / "config.json").read_text())["train_config"]
     assert saved["n_envs"] == 2 and saved["perception"] == "oracle" and saved["hyperparams"]["n_steps"] == 64
+    assert saved["vector_env"] is True and saved["workers"] == 1
 
 
 def test_mof_eval_runs_the_shipped_ppo_model(capsys):
