@@ -2,7 +2,8 @@
 
 Detected objects are filled orange dots with a velocity arrow one second
 long and a line across them as wide as the detector saw them; true
-obstacles are blue outlines. With a ``title``, a frame also carries a
+obstacles are blue outlines, a person's torso an outline and its legs blue
+dots. With a ``title``, a frame also carries a
 header (the title and the frame's simulated time), a legend of the colours
 and a scale bar in metres.
 """
@@ -126,10 +127,14 @@ class Renderer:
             pg.draw.circle(s, _TRUTH, c, max(2, int(r * scale)), 2)
         for corners in shapes.box_corners():
             pg.draw.polygon(s, _TRUTH, px(corners).tolist(), 2)
+        if shapes.has_legs:
+            for c, r in zip(px(shapes.leg_centres).tolist(), shapes.leg_radii.tolist()):
+                pg.draw.circle(s, _TRUTH, c, max(2, int(r * scale)))
         scan = frame["scan"]
         if scan is not None:
             angles = scan.angle_min + scan.angle_increment * np.arange(len(scan.ranges)) + scan.pose[2]
-            hit = np.isfinite(scan.ranges)
+            with np.errstate(invalid="ignore"):  # invalid beams (NaN, 0, past range_max) are no returns
+                hit = (scan.ranges >= scan.range_min) & (scan.ranges <= scan.range_max)
             points = np.column_stack((np.cos(angles[hit]), np.sin(angles[hit]))) * scan.ranges[hit, None]
             for p in px(points + np.array(scan.pose[:2])).tolist():
                 s.fill(_SCAN, (int(p[0]) - 1, int(p[1]) - 1, 3, 3))

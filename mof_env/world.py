@@ -39,7 +39,8 @@ class GroundTruth(ArrayRecord):
     """The true obstacle states at ``time``, in ``map``: centres, velocities, yaw, bounding radii and widths (m).
 
     For persons (``is_person``) the centre is the body's (between the hips)
-    and ``feet`` holds the left and right foot; NaN for other obstacles.
+    and ``feet`` holds their left and right foot, in the order of
+    ``np.flatnonzero(is_person)``.
     """
 
     time: float
@@ -51,7 +52,7 @@ class GroundTruth(ArrayRecord):
     is_box: np.ndarray
     is_person: np.ndarray
     feet: np.ndarray
-    """(N, 2, 2) left and right foot (x, y) of each person."""
+    """(P, 2, 2) left and right foot (x, y) of each person."""
 
     def __len__(self) -> int:
         return int(self.positions.shape[0])
@@ -192,10 +193,8 @@ class World:
         """The obstacles' true state now."""
         positions, velocities, headings = self._state
         o = self.obstacles
-        feet = np.full((o.count, 2, 2), np.nan)
-        feet[o.person_ids] = o.feet
         return GroundTruth(
-            self.time, positions, velocities, headings, o.bounding_radii, o.widths, o.is_box, o.is_person, feet
+            self.time, positions, velocities, headings, o.bounding_radii, o.widths, o.is_box, o.is_person, o.feet.copy()
         )
 
     @property
