@@ -148,7 +148,7 @@ def test_every_option_has_a_help_text_with_its_default(capsys: pytest.CaptureFix
     blocks = re.split(r"\n(?=  -)", options.strip("\n"))
     names = [re.match(r"\s*(-\S+)", b)[1] for b in blocks]
     expected = ["--topic", "--out", "--frames-dir", "--video", "--video-fps", "--config", "--mount",
-                "--cloud-projection", "--quiet"]
+                "--no-scan-matching", "--tf-max-gap", "--cloud-projection", "--quiet"]
     assert names == ["-h,", *expected]
     for block in blocks[1:]:
         assert "default" in block, block

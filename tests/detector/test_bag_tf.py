@@ -62,7 +62,8 @@ def laser_in(frame: str, stamp: float, start: float, velocity: Pose = VELOCITY, 
 class TfScene:
     """What to write: the real scans, and which parts of the tf tree (with what faults)."""
 
-    scans: int = 40
+    scans: int | None = 40
+    """How many of the recording's first scans (None: all)."""
     velocity: Pose = VELOCITY
     """base_link's motion in odom; (0, 0, 0) for the robot standing still, as the scans show it."""
     origin: Pose = (0.0, 0.0, 0.0)
@@ -78,15 +79,17 @@ class TfScene:
     """The odometry transform of this index is written again, stamped 0.1 s earlier, after it."""
 
 
-def real_scans(count: int) -> list[ScanMessage]:
-    """The first ``count`` scans of the leg tracker recording (real ranges, stamps and geometry)."""
+def real_scans(count: int | None, source: Path | None = None) -> list[ScanMessage]:
+    """The first ``count`` scans (None: all) of ``source``, the leg tracker recording by default."""
     scans = []
-    for msg in read_messages(real_scan(LEG_TRACKER)):
+    for msg in read_messages(source or real_scan(LEG_TRACKER)):
         assert isinstance(msg, ScanMessage)
         scans.append(msg)
         if len(scans) == count:
             return scans
-    raise AssertionError(f"the recording has fewer than {count} scans")
+    if count is not None:
+        raise AssertionError(f"the recording has fewer than {count} scans")
+    return scans
 
 
 def tf_messages(scene: TfScene, start: float, end: float) -> list[tuple[str, float, list[Transform]]]:
@@ -115,13 +118,14 @@ def tf_messages(scene: TfScene, start: float, end: float) -> list[tuple[str, flo
 
 
 def write_tf_recording(
-    path: Path, scene: TfScene = TfScene(), *, ros1: bool = True, storage: str = "mcap"
+    path: Path, scene: TfScene = TfScene(), *, ros1: bool = True, storage: str = "mcap", source: Path | None = None
 ) -> list[ScanMessage]:
     """A bag at ``path`` (ROS 1 ``.bag``, else a ROS 2 directory of ``storage``) of real scans and the scene's tf.
 
-    Returns the scans written.
+    The scans are those of ``source``'s (the leg tracker recording's by default) one topic, written on
+    ``/scan``. Returns the scans written.
     """
-    scans = real_scans(scene.scans)
+    scans = real_scans(scene.scans, source)
     start, end = scans[0].stamp, scans[-1].stamp
     records = [("/scan", s.stamp, _laserscan(s, ros1)) for s in scans]
     records += [(topic, stamp, _tfmessage(transforms, ros1)) for topic, stamp, transforms in tf_messages(scene, start, end)]
