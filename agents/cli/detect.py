@@ -577,7 +577,8 @@ def _detect(
     tree = tf.tree if tf is not None and tf.transforms else None
     runs = {
         t.name: _TopicRun(
-            t, configs[t.msgtype], projection, SensorPoses(tree, mounts.get(t.name), pose_options.scan_matching)
+            t, configs[t.msgtype], projection,
+            SensorPoses(tree, mounts.get(t.name), pose_options.scan_matching, _optical_setting(projection)),
         )
         for t in chosen
     }
@@ -775,12 +776,20 @@ class SensorPoses:
     Poses are interpolated at each stamp, never extrapolated: a stamp outside
     a tf edge's transforms, or in a gap longer than the tree's ``max_gap``,
     gets no pose in the frames past that edge (counted in the tally).
+
+    A point cloud in a camera optical frame (z forward, x right, y down, as
+    REP 103 names ``*_optical_frame``; ``optical`` None decides by that name)
+    is turned by the bank to x forward: its tf poses are turned alike.
     """
 
-    def __init__(self, tree: TransformTree | None, mount: Pose2D | None, scan_matching: bool = True) -> None:
+    def __init__(
+        self, tree: TransformTree | None, mount: Pose2D | None, scan_matching: bool = True,
+        optical: bool | None = None,
+    ) -> None:
         self.tree = tree
         self.mount = mount
         self.scan_matching = scan_matching
+        self.optical = optical
         self._plans: dict[str, list[tuple[str, Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]]]] = {}
         self._odometry: ScanOdometry | None = None
         self._odometry_origin: Pose2D | None = None
@@ -818,8 +827,13 @@ class SensorPoses:
         def source(frame: str, text: str) -> None:
             tally.frames.setdefault(frame, FrameTally()).source = text
 
+        optical = not isinstance(msg, ScanMessage) and (
+            sensor.endswith("optical_frame") if self.optical is None else self.optical
+        )
+        if optical and self._linked(BASE, sensor):
+            tally.notes.append(f"{sensor!r} is an optical frame: its tf poses turned to x forward (its z axis)")
         if self._linked(BASE, sensor):
-            plan.append((BASE, self._tf(BASE, sensor)))
+            plan.append((BASE, self._tf(BASE, sensor, optical)))
             source(BASE, f"tf ({BASE} -> {sensor})")
             if self.mount is not None:
                 tally.notes.append(f"--mount ignored: the tf tree has {BASE} -> {sensor}")
@@ -835,7 +849,7 @@ class SensorPoses:
             base_from_tf = False
         for frame in (ODOM, MAP):
             if self._linked(frame, sensor):
-                plan.append((frame, self._tf(frame, sensor)))
+                plan.append((frame, self._tf(frame, sensor, optical)))
                 source(frame, f"tf ({frame} -> {sensor})")
             elif not base_from_tf and self._linked(frame, BASE):
                 plan.append((frame, self._tf_with_mount(frame, mount, compose)))
@@ -857,17 +871,22 @@ class SensorPoses:
         return tree is not None and target in tree.frames and source in tree.frames and tree.can_transform(target, source)
 
     # ------------------------------------------------------------ sources
-    def _tf(self, target: str, sensor: str) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
-        from detector.transforms import TransformError
+    def _tf(
+        self, target: str, sensor: str, optical: bool = False
+    ) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
+        from detector.transforms import TransformError, compose
 
         tree = self.tree
         assert tree is not None
+        # an optical frame's x axis points right of the camera's forward z: a quarter turn left brings x forward
+        turn: Pose2D = (0.0, 0.0, math.pi / 2)
 
         def pose_of(msg: SensorMessage, _poses: dict[str, Pose2D]) -> Pose2D | str:
             try:
-                return tree.lookup(target, sensor, msg.stamp)
+                pose = tree.lookup(target, sensor, msg.stamp)
             except TransformError as err:
                 return str(err)
+            return compose(pose, turn) if optical else pose
 
         return pose_of
 
@@ -902,6 +921,12 @@ class SensorPoses:
             return "scan matching failed (too few points, or a scene leaving a direction free)"
         assert self._odometry_origin is not None
         return compose(self._odometry_origin, estimate)
+
+
+def _optical_setting(projection: Mapping[str, object]) -> bool | None:
+    """Whether clouds are in an optical frame by ``--cloud-projection``'s ``optical``; None: by the frame's name."""
+    optical = projection.get("optical")
+    return optical if isinstance(optical, bool) else None
 
 
 def _same_as(frame: str) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:

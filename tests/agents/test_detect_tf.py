@@ -3,16 +3,19 @@ where it has no odometry, and what the summary says of a tree with missing frame
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from agents.cli import main
 from agents.cli.detect import SensorPoses, TopicTally
-from detector.bag import BagReader, ScanMessage
+from detector.bag import BagReader, CloudMessage, ScanMessage
 from detector.bag_tf import read_tf
+from detector.transforms import TransformTree
 from tests.agents.test_detect_command import json_lines, rotate, run_detect, summary_numbers, write_scene
 from tests.detector.test_bag_tf import (
     MOUNT, TF_RATE, TfScene, laser_in, same_pose, tf_messages, write_tf_recording,
@@ -206,3 +209,28 @@ def test_the_help_documents_the_frame_options(capsys: pytest.CaptureFixture[str]
     text = " ".join(capsys.readouterr().out.split())
     assert "--no-scan-matching" in text and "--tf-max-gap" in text and "/tf_static" in text
     assert "(default: 0.5)" in text
+
+
+def test_a_cloud_in_an_optical_frame_gets_the_pose_of_the_camera_looking_along_its_z_axis() -> None:
+    def transform(parent: str, child: str, xyz: tuple[float, float, float], q: tuple[float, float, float, float]):
+        return SimpleNamespace(
+            header=SimpleNamespace(frame_id=parent, stamp=SimpleNamespace(sec=0, nanosec=0)), child_frame_id=child,
+            transform=SimpleNamespace(translation=SimpleNamespace(x=xyz[0], y=xyz[1], z=xyz[2]),
+                                      rotation=SimpleNamespace(x=q[0], y=q[1], z=q[2], w=q[3])))
+
+    tree = TransformTree()
+    yaw = 0.5
+    turned = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    tree.add_transform(transform("base_link", "camera_link", (0.1, 0.2, 0.5), turned), static=True)
+    # REP 103's optical frame of a level camera: z forward, x right, y down
+    tree.add_transform(transform("camera_link", "camera_optical_frame", (0.0, 0.0, 0.0), (-0.5, 0.5, -0.5, 0.5)),
+                       static=True)
+    cloud = CloudMessage("/cloud", 1.0, "camera_optical_frame", np.zeros((0, 3)))
+    tally = TopicTally("sensor_msgs/msg/PointCloud2")
+    poses = SensorPoses(tree, None).at(cloud, tally)
+    assert same_pose(poses["base_link"], (0.1, 0.2, yaw))
+    assert "'camera_optical_frame' is an optical frame: its tf poses turned to x forward (its z axis)" in tally.notes
+    assert tally.frames["odom"].source.startswith("standing still")
+    # told the cloud is not optical, the frame's own axes are kept
+    plain = SensorPoses(tree, None, optical=False).at(cloud, TopicTally("sensor_msgs/msg/PointCloud2"))
+    assert same_pose(plain["base_link"], (0.1, 0.2, yaw - math.pi / 2))
