@@ -5,10 +5,12 @@ Prints three tables (medians over repeats, all measured in this run):
 1. one 360-beam lidar scan: this package's ray casting (the numba loop when
    numba is installed, else whole-array numpy; both paths timed) against a
    baseline of one pymunk ``segment_query_first`` per beam, in the same world;
-2. env steps/s per process (control step 0.1 s, 10 moving obstacles) for
-   lidar-only and lidar + depth camera with the detector in the loop, against
-   the targets, and for a rotating lidar (no target), with each step broken
-   down into physics, lidar, camera, detector, observation and the rest;
+2. env steps/s per process (control step 0.1 s, 10 moving obstacles: discs
+   and boxes, clean lidar) for lidar-only and lidar + depth camera with the
+   detector in the loop, against the targets, for a rotating lidar (no
+   target), and for persons on legs with the realistic lidar, whose target
+   is 0.75 of the first row's speed in the same run; each step broken down
+   into physics, lidar, camera, detector, observation and the rest;
 3. the throughput of 2 processes through ``AsyncVectorEnv``, with the full
    and the compact ``info``.
 
@@ -35,11 +37,18 @@ from mof_env.env import MovingObstaclesEnv
 from mof_env.raycasting import cast_arrays, cast_loop
 
 ENV_ID = "mof_env/Navigation-v0"
-BASE = {"scenario_params": {"n_obstacles": 10}, "terminate_on_collision": False, "time_limit": 3600.0}
+BASE = {
+    "scenario_params": {"n_obstacles": 10, "walkers": "discs"}, "lidar": {"model": "clean"},
+    "terminate_on_collision": False, "time_limit": 3600.0,
+}
+PERSONS = {"scenario_params": {"n_obstacles": 10, "walkers": "persons"}, "lidar": {"model": "realistic"}}
+PERSONS_RATIO = 0.75
+"""Target: persons with the realistic lidar at this share of the speed of discs with the clean lidar."""
 SETUPS: dict[str, tuple[dict[str, Any], float | None]] = {
     "lidar + detector": ({}, 5000.0),
     "lidar + camera + detector": ({"camera": {"enabled": True}}, 1500.0),
-    "rotating lidar + detector": ({"lidar": {"rotating": True}}, None),
+    "rotating lidar + detector": ({"lidar": {"model": "clean", "rotating": True}}, None),
+    "persons, realistic lidar": (PERSONS, None),
 }
 PARTS = ("physics", "lidar", "camera", "detector", "observation")
 
@@ -185,16 +194,21 @@ def main() -> None:
     header = "   " + f"{'setup':<26} {'steps/s':>8} {'target':>7} {'ratio':>6}" + "".join(f" {p:>11}" for p in PARTS + ("other",))
     print(header)
     print("   " + " " * 50 + "  (us per step)")
+    first_rate = None
     for name, (extra, target) in SETUPS.items():
         rates = []
         for _ in range(args.repeats):
             env = _env(extra)
             rates.append(args.steps / _run_steps(env, args.steps))
         rate = statistics.median(rates)
+        first_rate = first_rate or rate
+        if extra is PERSONS:
+            target = PERSONS_RATIO * first_rate
         parts = [_breakdown(extra, args.steps) for _ in range(max(1, args.repeats // 2))]
         cells = "".join(f" {statistics.median(p[k] for p in parts):>11.1f}" for k in PARTS + ("other",))
         goal = f"{target:>7.0f} {rate / target:>6.2f}" if target else f"{'-':>7} {'-':>6}"
         print(f"   {name:<26} {rate:>8.0f} {goal}{cells}")
+    print(f"   (target of the persons row: {PERSONS_RATIO} x the first row's speed)")
 
     print("\n3. AsyncVectorEnv, 2 spawned processes, lidar + detector")
     single = statistics.median(args.steps / _run_steps(_env({}), args.steps) for _ in range(args.repeats))

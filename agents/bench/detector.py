@@ -4,7 +4,9 @@ Every case of the paper's evaluation (``mof_env.paper_cases``) runs in the
 pymunk world over a few seeds; the lidar and depth-camera frames go through
 one bank each and both through the confidence enhancer, once per
 configuration (the paper-faithful presets, the project's defaults, and any
-configuration a user passes), so all configurations see the same frames.
+configuration a user passes), so all configurations see the same frames;
+each case runs with the paper's disc and with a person on two legs, seen by
+the clean and by the realistic lidar (``--scene``), side by side in one table.
 Results: a CSV and JSON of every metric, a Markdown table, velocity plots per
 case family and a summary figure; optionally the resource figures of the
 paper (resident memory, CPU share, output rate) for the three nodes.
@@ -21,6 +23,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+from agents.bench.detector_cases import SCENE_NAMES
 
 if TYPE_CHECKING:
     import numpy as np
@@ -70,6 +74,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="run only these cases (repeatable; a family such as 'crossing' or a name such as 'crossing_1m_2.0'; "
              "default: every case)",
     )
+    parser.add_argument(
+        "--scene", dest="scenes", action="append", default=[], choices=SCENE_NAMES, metavar="SCENE",
+        help=f"run the cases in these scenes only (repeatable; {', '.join(SCENE_NAMES)}: the paper's disc or a person "
+             "on two legs, the clean or the realistic lidar; default: all four)",
+    )
     parser.add_argument("--quick", action="store_true", help="a fast subset: four cases, one seed, no resource figures")
     parser.add_argument(
         "--workers", type=_positive_int, default=min(2, os.cpu_count() or 1), metavar="N",
@@ -102,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         configs = load_configs(args.configs or list(BUILT_IN))
-        cases = select_cases(args.cases or None, args.quick)
+        cases = select_cases(args.cases or None, args.quick, args.scenes or SCENE_NAMES)
     except (ValueError, TypeError, OSError) as err:
         return fail("bench detector", err)
     seeds = args.seeds or (1 if args.quick else DEFAULT_SEEDS)
@@ -141,6 +150,8 @@ def command_line(args: argparse.Namespace, seeds: int, out: Path) -> str:
     parts += ["--seeds", str(seeds)]
     for case in args.cases:
         parts += ["--case", case]
+    for scene in getattr(args, "scenes", []):
+        parts += ["--scene", scene]
     for config in args.configs:
         parts += ["--config", config]
     parts += ["--spinning-lidar"] if args.spinning_lidar else []
@@ -259,7 +270,8 @@ def run_benchmark(
                     records[case_name][label][stream][seed] = array
             bar.update(1)
     rows = [
-        {"case": case.name, "family": case.family, "speed": case.speed, "stream": stream, "config": label}
+        {"case": case.name, "family": case.family, "speed": case.speed, "scene": case.scene, "stream": stream,
+         "config": label}
         | summarize(records[case.name][label][stream])
         for case in cases for stream in STREAMS for label in configs
     ]

@@ -9,13 +9,18 @@ holds still, or drives forward at 0.5 m/s in ``moving_sensor``. The lidar
 sample the pymunk world at their own stamps, each with a random phase. With
 ``spinning``, the lidar sweeps its beams over each turn (``LidarConfig.rotating``)
 and a scan comes once its last slice is cast, stamped at its first beam.
+
+Every case runs in scenes (:data:`SCENES`): the paper's 0.7 m disc or a
+person walking on two legs along the same path, seen by the clean lidar or
+the realistic one (``LidarConfig.model``); the disc with the clean lidar
+keeps the case's plain name, the others add ``+person`` and/or ``+realistic``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Iterator, Literal
+from typing import TYPE_CHECKING, Iterator, Literal, Sequence
 
 import numpy as np
 
@@ -49,6 +54,14 @@ SPEEDS = (0.5, 1.0, 2.0)
 CROSSING_DISTANCES = (1.0, 2.0, 3.0, 4.0)
 DIAGONAL_ANGLES = (30.0, 60.0)
 QUICK_CASES = ("crossing_1m_2.0", "crossing_2m_1.0", "toward_1.0", "stop_1.0")
+Walker = Literal["disc", "person"]
+LidarModel = Literal["clean", "realistic"]
+SCENES: tuple[tuple[Walker, LidarModel], ...] = (
+    ("disc", "clean"), ("person", "clean"), ("disc", "realistic"), ("person", "realistic"),
+)
+"""(object, lidar model) of the scenes every case runs in, in the table's order."""
+SCENE_NAMES = tuple(f"{walker}-{lidar}" for walker, lidar in SCENES)
+"""The scenes as ``--scene`` names them."""
 
 
 @dataclass(frozen=True)
@@ -60,12 +73,25 @@ class Case:
     speed: float
     distance: float = 2.0
     angle: float = 30.0
+    walker: Walker = "disc"
+    lidar: LidarModel = "clean"
 
     def params(self) -> PaperCaseParams:
         """The case's parameters as ``mof_env`` defines them."""
         from mof_env.paper_cases import PaperCaseParams
 
-        return PaperCaseParams(case=self.family, speed=self.speed, distance=self.distance, angle=self.angle)
+        shape = "person" if self.walker == "person" else "circle"
+        return PaperCaseParams(case=self.family, speed=self.speed, distance=self.distance, angle=self.angle, shape=shape)
+
+    @property
+    def scene(self) -> str:
+        """The scene's name, as ``--scene`` takes it (``disc-clean``, ``person-realistic``, ...)."""
+        return f"{self.walker}-{self.lidar}"
+
+    def in_scene(self, walker: Walker, lidar: LidarModel) -> Case:
+        """This case (in its plain disc and clean-lidar form) in another scene, named for it."""
+        suffix = ("+person" if walker == "person" else "") + ("+realistic" if lidar == "realistic" else "")
+        return replace(self, name=self.name + suffix, walker=walker, lidar=lidar)
 
 
 def all_cases() -> list[Case]:
@@ -82,8 +108,12 @@ def all_cases() -> list[Case]:
     return cases
 
 
-def select_cases(names: list[str] | None, quick: bool) -> list[Case]:
-    """The cases to run: those named (exact names or family names), the quick subset, or all."""
+def select_cases(names: list[str] | None, quick: bool, scenes: Sequence[str] = SCENE_NAMES) -> list[Case]:
+    """The cases to run: those named (exact names or family names), the quick subset, or all; each in every
+    scene of ``scenes`` (names of :data:`SCENE_NAMES`), scene by scene."""
+    unknown_scenes = [s for s in scenes if s not in SCENE_NAMES]
+    if unknown_scenes or not scenes:
+        raise ValueError(f"unknown scene(s) {unknown_scenes or list(scenes)}; valid scenes: {list(SCENE_NAMES)}")
     cases = all_cases()
     if names:
         by_name = {c.name: c for c in cases}
@@ -91,10 +121,11 @@ def select_cases(names: list[str] | None, quick: bool) -> list[Case]:
         unknown = [n for n in names if n not in by_name and n not in families]
         if unknown:
             raise ValueError(f"unknown case(s) {unknown}; valid: families {sorted(families)} or names {sorted(by_name)}")
-        return [c for c in cases if c.name in names or c.family in names]
-    if quick:
-        return [c for c in cases if c.name in QUICK_CASES]
-    return cases
+        cases = [c for c in cases if c.name in names or c.family in names]
+    elif quick:
+        cases = [c for c in cases if c.name in QUICK_CASES]
+    chosen = [scene for scene in SCENES if f"{scene[0]}-{scene[1]}" in scenes]
+    return [case.in_scene(walker, lidar) for walker, lidar in chosen for case in cases]
 
 
 @dataclass(frozen=True)
@@ -138,7 +169,7 @@ class Scene:
         static_map = _room(spec, self.start, self.duration)
         obstacles = Obstacles([spec], None, self.rng, self.duration, static_map, PHYSICS_DT, robot.radius)
         self.world = World(static_map, robot, self.start, obstacles, PHYSICS_DT)
-        self.lidar = Lidar(LidarConfig(rotating=spinning), static_map)
+        self.lidar = Lidar(LidarConfig(rotating=spinning, model=case.lidar), static_map)
         self.camera = DepthCamera(CameraConfig(enabled=True), static_map, obstacles.heights)
         self.rates = {"lidar": self.lidar.config.rate, "camera": self.camera.config.rate}
         self.phase = {s: float(self.rng.uniform(0.0, 1.0 / self.rates[s])) for s in SOURCES}
@@ -196,8 +227,8 @@ class Scene:
 
         world = self.world
         robot_map = world.robot_pose_at(stamp)
-        positions, velocities, headings = world.obstacle_state(stamp)
-        shapes = world.obstacles.shapes(positions, headings)
+        positions, velocities, _ = world.obstacle_state(stamp)
+        shapes = world.shapes_at(stamp)
         mount = self.mounts[source]
         sensor_map = compose(robot_map, mount)
         poses = {"base_link": mount, "odom": compose(relative(self.start, robot_map), mount), "map": sensor_map}
@@ -262,6 +293,6 @@ def _room(spec: ObstacleSpec, start: Pose2D, horizon: float) -> StaticMap:
 
 
 __all__ = [
-    "CAMERA_HEIGHT_BAND", "Case", "Frame", "QUICK_CASES", "SOURCES", "Scene", "Source",
+    "CAMERA_HEIGHT_BAND", "Case", "Frame", "QUICK_CASES", "SCENES", "SCENE_NAMES", "SOURCES", "Scene", "Source",
     "all_cases", "in_view", "select_cases",
 ]

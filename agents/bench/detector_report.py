@@ -24,7 +24,7 @@ TARGETS = {
 }
 """The project defaults' targets: metric -> (comparison, bound, title)."""
 TARGET_CONFIG = "default"
-COLUMNS = ("case", "family", "speed", "stream", "config", *METRICS)
+COLUMNS = ("case", "family", "speed", "scene", "stream", "config", *METRICS)
 
 
 def write_csv(report: BenchReport, path: Path) -> Path:
@@ -85,37 +85,37 @@ def target_failures(report: BenchReport, stream: str, config: str = TARGET_CONFI
 
 
 def summary_rows(report: BenchReport) -> list[dict[str, Any]]:
-    """Per stream and configuration: the cases meeting each target, and the worst case of each metric."""
+    """Per scene, stream and configuration: the cases meeting each target, and the worst case of each metric."""
     out = []
-    for stream in STREAMS:
-        for label in report.configs:
-            rows = [r for r in report.rows if r["stream"] == stream and r["config"] == label]
-            entry: dict[str, Any] = {"stream": stream, "config": label}
-            for metric, (op, bound, _) in TARGETS.items():
-                scored = [(r[metric], r["case"]) for r in rows if math.isfinite(r[metric])]
-                if not scored:
-                    entry[metric] = None
-                    continue
-                met = sum(v >= bound if op == ">=" else v <= bound for v, _ in scored)
-                worst = min(scored) if op == ">=" else max(scored)
-                entry[metric] = {
-                    "median": float(np.median([v for v, _ in scored])), "met": met, "scored": len(scored),
-                    "worst": worst[0], "worst_case": worst[1],
-                }
-            out.append(entry)
+    scenes = list(dict.fromkeys(case.scene for case in report.cases))
+    for scene, stream, label in ((sc, st, la) for sc in scenes for st in STREAMS for la in report.configs):
+        rows = [r for r in report.rows if r["scene"] == scene and r["stream"] == stream and r["config"] == label]
+        entry: dict[str, Any] = {"scene": scene, "stream": stream, "config": label}
+        for metric, (op, bound, _) in TARGETS.items():
+            scored = [(r[metric], r["case"]) for r in rows if math.isfinite(r[metric])]
+            if not scored:
+                entry[metric] = None
+                continue
+            met = sum(v >= bound if op == ">=" else v <= bound for v, _ in scored)
+            worst = min(scored) if op == ">=" else max(scored)
+            entry[metric] = {
+                "median": float(np.median([v for v, _ in scored])), "met": met, "scored": len(scored),
+                "worst": worst[0], "worst_case": worst[1],
+            }
+        out.append(entry)
     return out
 
 
 def summary_lines(report: BenchReport) -> list[str]:
     """The summary table as Markdown lines."""
     titles = [f"{title}: median; cases {op} {bound:g}; worst" for op, bound, title in TARGETS.values()]
-    lines = ["| stream | config | " + " | ".join(titles) + " |", "|" + "---|" * (2 + len(titles))]
+    lines = ["| scene | stream | config | " + " | ".join(titles) + " |", "|" + "---|" * (3 + len(titles))]
     for entry in summary_rows(report):
         cells = []
         for metric in TARGETS:
             m = entry[metric]
             cells.append("-" if m is None else f"{m['median']:.3g}; {m['met']}/{m['scored']}; {m['worst']:.3g} {m['worst_case']}")
-        lines.append(f"| {entry['stream']} | {entry['config']} | " + " | ".join(cells) + " |")
+        lines.append(f"| {entry['scene']} | {entry['stream']} | {entry['config']} | " + " | ".join(cells) + " |")
     lines.append(f"({len(report.cases)} cases x {report.seeds} seeds, {report.wall_time:.0f} s)")
     return lines
 
