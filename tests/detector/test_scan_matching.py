@@ -57,3 +57,30 @@ def test_too_few_returns_fail_and_bad_shapes_raise():
         match_scans(np.ones(10), np.ones(N), GEOMETRY)
     with pytest.raises(ValueError, match="min_distance"):
         MatchConfig(min_distance=1.0, max_distance=0.5)
+
+
+def test_a_sensor_standing_still_does_not_drift_over_many_noisy_scans():
+    """Matches against a key scan, not the previous one: noise does not add up into a random walk."""
+    rng = np.random.default_rng(1)
+    odometry = ScanOdometry(GEOMETRY)
+    clean = scan(ANGLES, (0.3, -0.2, 0.4), [], ROOM, 8.0)
+    for _ in range(300):
+        estimate = odometry.update(clean + rng.normal(0.0, 0.02, N))
+    assert odometry.failures == 0
+    assert math.hypot(estimate[0], estimate[1]) < 0.003 and abs(estimate[2]) < math.radians(0.1)
+
+
+def test_a_match_that_settles_early_stops_early_at_the_narrowest_gate():
+    reference = scan(ANGLES, (0.0, 0.0, 0.0), [], ROOM, 8.0)
+    same = match_scans(reference, reference, GEOMETRY)
+    assert same.converged and same.iterations < 5 and np.allclose(same.pose, 0.0, atol=1e-9)
+    moved = (0.3, 0.1, 0.1)
+    far = match_scans(reference, scan(ANGLES, moved, [], ROOM, 8.0), GEOMETRY)
+    assert far.converged and np.allclose(far.pose, moved, atol=1e-3)
+
+
+def test_key_scan_settings_are_checked():
+    with pytest.raises(ValueError, match="key_distance"):
+        ScanOdometry(GEOMETRY, key_distance=-1.0)
+    with pytest.raises(ValueError, match="key_angle"):
+        ScanOdometry(GEOMETRY, key_angle=4.0)
