@@ -856,7 +856,7 @@ class SensorPoses:
                 source(frame, f"tf ({frame} -> {BASE}) with the mount {given}")
             elif frame == ODOM and self.scan_matching and isinstance(msg, ScanMessage):
                 plan.append((frame, self._matched))
-                source(frame, "scan matching (no odom in the tf tree)")
+                source(frame, "scan matching of this topic's scans (no odom in the tf tree)")
             elif frame == ODOM:
                 plan.append((frame, _same_as(BASE)))
                 why = "scan matching off" if not self.scan_matching else "no scan matching of point clouds"

@@ -97,7 +97,7 @@ def test_leg_tracker_recording_gives_sound_json_lines_and_a_matching_summary(
             assert obj["frames"]["map"]["speed"] >= 0.1  # th_speed_min
     assert "tf: none in the recording" in stdout
     assert "  base_link: 0,0,0 (no --mount); 1265 posed" in stdout
-    assert "  odom: scan matching (no odom in the tf tree); 1265 posed" in stdout
+    assert "  odom: scan matching of this topic's scans (no odom in the tf tree); 1265 posed" in stdout
     assert "  map: as odom (no map in the tf tree); 1265 posed" in stdout
 
 

@@ -109,7 +109,7 @@ def test_without_odometry_in_the_tree_scan_matching_estimates_the_motion(
     bag = tmp_path / "mount_only.bag"
     write_tf_recording(bag, TfScene(scans=60, odometry=False, localisation=False))
     scans, poses, tally = poses_given(bag)
-    assert tally.frames["odom"].source == "scan matching (no odom in the tf tree)"
+    assert tally.frames["odom"].source == "scan matching of this topic's scans (no odom in the tf tree)"
     assert tally.frames["map"].source == "as odom (no map in the tf tree)"
     for given in poses:
         assert given["base_link"] == pytest.approx(MOUNT)
@@ -129,8 +129,8 @@ def test_a_failing_scan_match_leaves_those_scans_without_odom_and_map_and_says_s
     write_scene(scene, cloud=True)  # a round wall: the sensor's turn is free, matches fail
     status, stdout, _ = run_detect([str(scene)], capsys)
     assert status == 0
-    odom = re.search(r"^  odom: scan matching \(no odom in the tf tree\); (\d+) posed, (\d+) without a pose "
-                     r"\(first t = [\d.]+ s: scan matching failed", stdout, re.MULTILINE)
+    odom = re.search(r"^  odom: scan matching of this topic's scans \(no odom in the tf tree\); (\d+) posed, "
+                     r"(\d+) without a pose \(first t = [\d.]+ s: scan matching failed", stdout, re.MULTILINE)
     assert odom and int(odom[1]) + int(odom[2]) == 30 and int(odom[2]) > 0, stdout
     assert re.search(rf"^  map: as odom .*; {odom[1]} posed, {odom[2]} without a pose", stdout, re.MULTILINE)
     assert re.search(r"^  \d+ arrays without a map pose were not fused with the other topics$", stdout, re.MULTILINE)
