@@ -14,7 +14,8 @@ from agents.bench.detector import (config_from_mapping, load_configs, output_dir
                                     score_case)
 from agents.cli import build_parser, main
 from agents.bench.detector_scoring import RECORD, heading_error, onset_latencies, summarize
-from agents.bench.detector_cases import QUICK_CASES, in_view, select_cases
+from agents.bench.detector_cases import QUICK_CASES, SCENE_NAMES, Scene, in_view, select_cases
+from agents.bench.detector_report import summary_lines
 from agents.bench.detector_resources import measure_nodes
 
 OBJECT_RADIUS = 0.35
@@ -23,8 +24,8 @@ CAMERA_FOV = math.radians(87.0)
 
 @pytest.fixture(scope="module")
 def quick_report():
-    """The quick subset (four cases, one seed), paper presets and project defaults."""
-    return run_benchmark(select_cases(None, quick=True), load_configs(["paper", "default"]), seeds=1)
+    """The quick subset (four cases, one seed, the disc and the clean lidar), paper presets and project defaults."""
+    return run_benchmark(select_cases(None, quick=True, scenes=["disc-clean"]), load_configs(["paper", "default"]), seeds=1)
 
 
 def row(report, case: str, stream: str, config: str) -> dict:
@@ -49,7 +50,7 @@ def test_default_centre_beats_the_paper_surface_point_when_crossing(quick_report
 def test_with_a_spinning_lidar_sweep_compensation_keeps_the_centre_at_the_stamp() -> None:
     configs = load_configs(["default"])
     configs["naive"] = {s: c.replace(sweep_compensation=False) for s, c in configs["default"].items()}
-    cases = select_cases(["crossing_1m_2.0", "crossing_2m_1.0"], quick=False)
+    cases = select_cases(["crossing_1m_2.0", "crossing_2m_1.0"], quick=False, scenes=["disc-clean"])
     report = run_benchmark(cases, configs, seeds=1, spinning=True)
     compensated = row(report, "crossing_1m_2.0", "lidar", "default")["position_error_median"]
     naive = row(report, "crossing_1m_2.0", "lidar", "naive")["position_error_median"]
@@ -146,18 +147,23 @@ def test_cli_scores_a_user_configuration_side_by_side(tmp_path: Path, capsys: py
     tuned.write_text(json.dumps({"base": "default", "camera": {"th_speed_min": 0.3}}))
     out = tmp_path / "results"
     status = main(["bench", "detector", "--quick", "--case", "crossing_2m_1.0", "--config", "default",
-                   "--config", str(tuned), "--out", str(out), "--workers", "1"])
+                   "--config", str(tuned), "--scene", "disc-clean", "--scene", "person-realistic", "--out", str(out),
+                   "--workers", "1"])
     assert status == 0
     with open(out / "detector_benchmark.csv", newline="") as stream:
         rows = list(csv.DictReader(stream))
     assert {(r["stream"], r["config"]) for r in rows} == {(s, c) for s in ("lidar", "camera", "fused") for c in ("default", "tuned")}
+    assert {(r["case"], r["scene"]) for r in rows} == {
+        ("crossing_2m_1.0", "disc-clean"), ("crossing_2m_1.0+person+realistic", "person-realistic")
+    }
     saved = json.loads((out / "detector_benchmark.json").read_text())
     assert saved["configs"]["tuned"]["camera"]["th_speed_min"] == 0.3
     assert saved["configs"]["tuned"]["lidar"] == saved["configs"]["default"]["lidar"]
     assert (out / "detector_velocity_crossing.png").stat().st_size > 10_000
     assert (out / "detector_summary.png").exists()
     assert "default / tuned" in (out / "detector_benchmark.md").read_text()
-    assert "| fused | tuned |" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "| disc-clean | fused | tuned |" in printed and "| person-realistic | lidar | default |" in printed
 
 
 def test_config_file_rules() -> None:
@@ -186,6 +192,40 @@ def test_cli_rejects_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert "unknown case(s) ['sideways']" in capsys.readouterr().err
     assert main(["bench", "detector", "--config", "fastest", "--out", str(tmp_path)]) == 2
     assert not list(tmp_path.glob("*.csv"))
+    with pytest.raises(SystemExit):
+        main(["bench", "detector", "--scene", "robot-clean", "--out", str(tmp_path)])
+    assert "invalid choice: 'robot-clean'" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"unknown scene\(s\) \['robot-clean'\]; valid scenes: \['disc-clean'"):
+        select_cases(None, quick=True, scenes=["robot-clean"])
+
+
+def test_every_case_runs_with_the_disc_and_a_person_with_the_clean_and_the_realistic_lidar() -> None:
+    cases = select_cases(["crossing_2m_1.0"], quick=False)
+    assert [c.name for c in cases] == [
+        "crossing_2m_1.0", "crossing_2m_1.0+person", "crossing_2m_1.0+realistic", "crossing_2m_1.0+person+realistic"
+    ]
+    assert [c.scene for c in cases] == list(SCENE_NAMES)
+    report = run_benchmark(cases, load_configs(["default"]), seeds=1)
+    assert {(r["case"], r["scene"]) for r in report.rows} == {(c.name, c.scene) for c in cases}
+    summary = summary_lines(report)
+    assert sum(line.startswith(f"| {scene} |") for scene in SCENE_NAMES for line in summary) == 4 * 3
+
+
+def test_a_person_scene_shows_the_lidar_two_legs_and_the_realistic_lidar_drops_beams() -> None:
+    disc, person, _, realistic = select_cases(["crossing_2m_1.0"], quick=False)
+    scenes = {case.scene: Scene(case, seed=0) for case in (disc, person, realistic)}
+    assert scenes["disc-clean"].radius == OBJECT_RADIUS and scenes["person-clean"].radius == 0.25
+    first = {name: _lidar_frame_at(scene, 4.0) for name, scene in scenes.items()}
+    # 2 m ahead, crossing the view: a 0.7 m disc covers ~20 one-degree beams, two 0.12 m legs at most ~7.
+    on_object = {name: int((np.abs(f.data - 1.8) < 0.3).sum()) for name, f in first.items()}
+    assert on_object["disc-clean"] >= 15 and 1 <= on_object["person-clean"] <= 8
+    assert np.isfinite(first["disc-clean"].data).all()
+    assert not np.isfinite(first["person-realistic"].data).all()
+
+
+def _lidar_frame_at(scene: Scene, t: float):
+    """The first lidar frame at or after ``t`` (s)."""
+    return next(f for f in scene.frames() if f.source == "lidar" and f.stamp >= t)
 
 
 def test_default_output_is_a_folder_of_its_own_never_the_committed_results() -> None:
