@@ -25,6 +25,9 @@ from flowfield.static_map import FloatArray, StaticMap
 _MAP_HORIZON = 1.0
 """The map is checked over this much of the horizon (s) only: the map stands still, and a held command that
 meets it later is the field's to steer away from (it slows near walls), not a reason to stop."""
+_WALL_GAP = 0.05
+"""A path that brings the robot's edge this close (m) to the map meets it, unless the robot is that close already
+(then only touching it, or coming closer by ``_APPROACH_SLACK``, does)."""
 _APPROACH_SLACK = 0.05
 """An object already within reach counts as met only once it comes this much closer (m)."""
 
@@ -98,16 +101,19 @@ def holonomic_paths(x: float, y: float, velocity: FloatArray, commands: FloatArr
 
 def first_contact(origin: FloatArray, paths: Paths, times: FloatArray, obstacles: Obstacles,
                   margin: float) -> FloatArray:
-    """Time ``(C,)`` at which each path from ``origin`` first comes within ``margin`` of an object, or touches the
-    map within ``_MAP_HORIZON`` (inf: never).
+    """Time ``(C,)`` at which each path from ``origin`` first comes within ``margin`` of an object (inf: never);
+    0 for a path that comes within ``_WALL_GAP`` of the map within ``_MAP_HORIZON``.
 
     An object already closer than that counts only when the path brings it
-    closer still, so a robot touching one can still drive away.
+    closer still, so a robot touching one can still drive away. The map never
+    makes way, a person may: a path into a wall is the governor's last resort.
     """
     soon = int(np.searchsorted(times, _MAP_HORIZON, side="right"))
     wall = obstacles.static_map.distance_at(paths.x[:, :soon], paths.y[:, :soon])
+    wall_now = float(obstacles.static_map.distance_at(origin[:1], origin[1:])[0])
+    reach = min(obstacles.robot_radius + _WALL_GAP, max(obstacles.robot_radius, wall_now - _APPROACH_SLACK))
+    into_map = (wall < reach).any(axis=1)
     met = np.zeros(paths.x.shape, dtype=bool)
-    met[:, :soon] = wall < obstacles.robot_radius
     if len(obstacles.positions):
         ox, oy = obstacles.positions[:, 0], obstacles.positions[:, 1]
         now = np.hypot(ox - origin[0], oy - origin[1])
@@ -117,7 +123,7 @@ def first_contact(origin: FloatArray, paths: Paths, times: FloatArray, obstacles
         dx, dy = paths.x[:, :, None] - fx, paths.y[:, :, None] - fy              # (C, S, K)
         met |= (dx * dx + dy * dy < limit * np.abs(limit)).any(axis=2)
     first = np.argmax(met, axis=1)
-    return np.where(met[np.arange(len(first)), first], times[first], math.inf)
+    return np.where(into_map, 0.0, np.where(met[np.arange(len(first)), first], times[first], math.inf))
 
 
 def choose(candidates: FloatArray, contact: FloatArray, scale: FloatArray,

@@ -72,14 +72,20 @@ def test_an_object_already_touching_counts_only_if_it_comes_closer():
     assert contact[1] == pytest.approx(0.1)
 
 
-def test_the_map_counts_as_a_contact_only_soon():
+def test_the_map_counts_as_a_contact_only_soon_and_then_as_the_soonest():
     static_map = _open_map()
     times = sample_times(3.0, 0.1)
-    commands = np.array([[1.0, 0.0], [0.1, 0.0]])
+    commands = np.array([[1.0, 0.0], [0.1, 0.0], [0.0, 0.0]])
     paths = holonomic_paths(19.0, 10.0, np.zeros(2), commands, times, 1e6)  # 1 m before the east wall
     contact = first_contact(np.array([19.0, 10.0]), paths, times, _obstacles([], [], [], static_map), 0.05)
-    assert contact[0] == pytest.approx(0.8)                                  # edge at the wall after 0.75 m
+    assert contact[0] == 0.0                                  # edge at the wall after 0.75 m: a last resort
     assert math.isinf(contact[1])                                            # it would take 7.5 s
+    # reproducer: backing away from a person, the robot picked the path that met a corridor wall at 0.9 s over
+    # standing, which met the person at 0.8 s, and hit the wall; now the path into the wall comes last
+    person = _obstacles([[17.2, 10.0]], [[2.0, 0.0]], [0.3], static_map)
+    contact = first_contact(np.array([19.0, 10.0]), paths, times, person, 0.05)
+    assert contact[0] == 0.0 < contact[2] < math.inf
+    assert choose(commands, contact, np.array([1.0, 1.0])) != 0
 
 
 def test_choose_keeps_a_clear_command_else_the_nearest_clear_else_the_latest():
