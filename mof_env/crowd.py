@@ -31,6 +31,10 @@ class CrowdSpec:
     max_neighbors: int = 10
     time_horizon: float = 5.0
     time_horizon_obst: float = 5.0
+    orca_period: float | None = None
+    """Time (s) between two ORCA decisions, a whole number of physics steps (rounded, at least one); between
+    decisions members walk straight at the decided velocities. None: once per control step (the env sets it);
+    0: every physics step (ORCA's cost times the substeps per control step)."""
 
     def __post_init__(self) -> None:
         if len(self.starts) != len(self.goals) or not self.starts:
@@ -48,21 +52,30 @@ class CrowdSpec:
         check_int("crowd.max_neighbors", self.max_neighbors, 1, 1000)
         check_number("crowd.time_horizon", self.time_horizon, 0.0, math.inf, low_open=True)
         check_number("crowd.time_horizon_obst", self.time_horizon_obst, 0.0, math.inf, low_open=True)
+        if self.orca_period is not None:
+            check_number("crowd.orca_period", self.orca_period, 0.0, 1000.0)
 
     def __len__(self) -> int:
         return len(self.starts)
 
 
 class Crowd:
-    """The running ORCA simulation of one :class:`CrowdSpec`, stepped with the physics clock."""
+    """The running ORCA simulation of one :class:`CrowdSpec`, stepped with the physics clock.
+
+    ORCA decides every ``every`` physics steps (:attr:`CrowdSpec.orca_period`),
+    one step of its own of ``every * dt``; the physics steps in between move
+    the members along a straight line to where that decision takes them.
+    """
 
     def __init__(self, spec: CrowdSpec, dt: float, static_map: StaticMap, robot_radius: float) -> None:
         import pyrvo
 
         self.spec = spec
         self.dt = dt
+        self.every = max(1, round(spec.orca_period / dt)) if spec.orca_period else 1
+        """Physics steps per ORCA decision."""
         self.sim = pyrvo.RVOSimulator(
-            dt, spec.neighbor_dist, spec.max_neighbors, spec.time_horizon, spec.time_horizon_obst,
+            dt * self.every, spec.neighbor_dist, spec.max_neighbors, spec.time_horizon, spec.time_horizon_obst,
             spec.radius, spec.preferred_speed,
         )
         for wall in static_map.walls:
@@ -83,9 +96,26 @@ class Crowd:
                 (0.0, 0.0), spec.neighbor_dist, spec.max_neighbors, spec.time_horizon,
                 spec.time_horizon_obst, robot_radius, spec.preferred_speed,
             )
+        self._steps = 0
+        self._decided_from = self.positions
+        self._decided_to = self.positions
 
     def step(self, robot_position: tuple[float, float], robot_velocity: tuple[float, float]) -> None:
-        """Advance the crowd by one physics step."""
+        """Advance the crowd by one physics step (deciding with ORCA first when a decision is due)."""
+        if self._steps % self.every == 0:
+            self._decided_from, self._decided_to = self.positions, self._decide(robot_position, robot_velocity)
+        self._steps += 1
+        done = (self._steps - 1) % self.every + 1
+        if done == self.every:
+            positions = self._decided_to
+        else:
+            positions = self._decided_from + (done / self.every) * (self._decided_to - self._decided_from)
+        self.previous = self.positions
+        self.velocities = (positions - self.previous) / self.dt
+        self.positions = positions
+
+    def _decide(self, robot_position: tuple[float, float], robot_velocity: tuple[float, float]) -> np.ndarray:
+        """One ORCA step from the members' positions now: where they are at its end."""
         spec, sim = self.spec, self.sim
         if self.robot_agent is not None:
             sim.set_agent_position(self.robot_agent, robot_position)
@@ -104,16 +134,14 @@ class Crowd:
         for i, (vx, vy) in enumerate(preferred.tolist()):
             sim.set_agent_pref_velocity(i, (vx, vy))
         sim.do_step()
-        self.previous = self.positions
         positions = np.empty_like(self.positions)
         for i in range(len(positions)):
             p = sim.get_agent_position(i)
             positions[i] = (p.x, p.y)
-        self.velocities = (positions - self.previous) / self.dt
-        self.positions = positions
+        return positions
 
     def positions_at(self, fraction: float) -> np.ndarray:
-        """Positions a ``fraction`` (0..1) of the way through the last step."""
+        """Positions a ``fraction`` (0..1) of the way through the last physics step."""
         return self.previous + fraction * (self.positions - self.previous)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import gc
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Iterator, Mapping
 
 import gymnasium as gym
@@ -14,6 +14,7 @@ from gymnasium.error import ResetNeeded
 from mof_env.actions import ActionMapper
 from mof_env.camera import DepthCamera
 from mof_env.config import EnvConfig
+from mof_env.crowd import CrowdSpec
 from mof_env.crowdnav import CircleCrossing
 from mof_env.geometry import Pose, compose, nearest_gaps
 from mof_env.lidar import Lidar, Scan, Sweep
@@ -183,7 +184,8 @@ class MovingObstaclesEnv(gym.Env):
         layout = self.scenario.layout(self.params, rng, c.robot.radius, horizon)
         check_free("robot start", layout.robot_pose[:2], layout.static_map, c.robot.radius)
         obstacles = Obstacles(
-            layout.obstacles, layout.crowd, rng, horizon, layout.static_map, c.physics_dt, c.robot.radius
+            layout.obstacles, _crowd_spec(layout.crowd, c.control_dt), rng, horizon, layout.static_map, c.physics_dt,
+            c.robot.radius,
         )
         world = World(layout.static_map, c.robot, layout.robot_pose, obstacles, c.physics_dt)
         _check_start_clear(world, c.robot.radius)
@@ -461,6 +463,13 @@ class MovingObstaclesEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _crowd_spec(crowd: CrowdSpec | None, control_dt: float) -> CrowdSpec | None:
+    """``crowd`` with ORCA deciding once per control step where it leaves the period to the env."""
+    if crowd is None or crowd.orca_period is not None:
+        return crowd
+    return replace(crowd, orca_period=control_dt)
 
 
 def _check_start_clear(world: World, robot_radius: float) -> None:

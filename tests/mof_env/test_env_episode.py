@@ -208,7 +208,7 @@ def test_detector_in_the_loop_finds_the_crossing_object():
 
 def test_lidar_observation_is_the_downsampled_scan():
     env = gym.make("mof_env/Navigation-v0", scenario_params=EMPTY_ROOM, observation={"type": "lidar", "lidar_downsample": 4},
-                   lidar={"noise_std": 0.0, "range_max": 6.0})
+                   lidar={"noise_std": 0.0, "range_max": 6.0, "model": "clean"})  # exact ranges
     obs, info = env.reset(seed=2)
     assert obs.shape == (90 + 4,)
     x, y, yaw = info["robot_pose"]
@@ -354,3 +354,49 @@ def test_info_carries_the_latest_lidar_scan():
     assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
     camera_only = gym.make("mof_env/Navigation-v0", lidar={"enabled": False}, camera={"enabled": True})
     assert camera_only.reset(seed=1)[1]["scan"] is None
+
+
+def test_the_crowd_decides_once_per_control_step_and_its_episodes_stay_valid():
+    env = gym.make("mof_env/CrowdNavCircle-v0", observation={"type": "oracle"}, terminate_on_collision=False)
+    _, info = env.reset(seed=2)
+    crowd = env.unwrapped._episode.world.obstacles.crowd
+    config = env.unwrapped.config
+    assert crowd.every == config.substeps == 5 and crowd.spec.orca_period == config.control_dt
+    spec, start = crowd.spec, info["truth"].positions.copy()
+    gaps, speeds = [], []
+    for _ in range(60):
+        _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+        p = info["truth"].positions
+        apart = np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1))
+        gaps.append(apart[np.triu_indices(len(p), 1)].min())
+        speeds.append(np.hypot(*info["truth"].velocities.T).max())
+    # ORCA's own guarantees, now over a 0.25 s step: members keep apart and within their preferred speed.
+    assert min(gaps) >= 2 * spec.radius - 0.02 and max(speeds) <= spec.preferred_speed * 1.001
+    goals = np.array(spec.goals)
+    assert np.all(np.hypot(*(p - goals).T) < np.hypot(*(start - goals).T) - 2.0)  # all walked toward their goals
+
+
+def _crowd_track(orca_period, steps=40, dt=0.05):
+    from mof_env.crowd import Crowd, CrowdSpec
+    from mof_env.maps import StaticMap
+
+    spec = CrowdSpec(starts=((0.0, -3.0), (3.0, 0.0), (-3.0, 0.5)), goals=((0.0, 3.0), (-3.0, 0.0), (3.0, -0.5)),
+                     orca_period=orca_period)
+    crowd = Crowd(spec, dt, StaticMap.rectangle(-6, -6, 6, 6), 0.3)
+    track = []
+    for _ in range(steps):
+        crowd.step((0.0, 0.0), (0.0, 0.0))
+        track.append(crowd.positions.copy())
+    return np.array(track)
+
+
+def test_crowd_orca_period_zero_decides_every_physics_step_as_before():
+    every_step = _crowd_track(0.0)
+    assert np.array_equal(every_step, _crowd_track(0.05))  # one physics step: the same
+    coarse = _crowd_track(0.25)
+    assert not np.array_equal(every_step, coarse)
+    # Between two decisions members walk straight: equal displacements over a decision's five steps.
+    moves = np.diff(coarse, axis=0)[:4]
+    assert np.allclose(moves, moves[0], atol=1e-12)
+    with pytest.raises(ValueError, match="crowd.orca_period"):
+        _crowd_track(-0.1)
