@@ -23,12 +23,19 @@ class TfReading:
     """The TFMessage topics read."""
     transforms: int
     """Transforms added to the tree."""
+    messages: int = 0
+    """TFMessage messages read (decoded or not); fewer than the topics' counts when the storage gave no more."""
     refused: int = 0
     """Transforms the tree refused (skipped)."""
     first_refusal: str = ""
     unreadable: int = 0
     """TFMessage messages whose bytes could not be decoded (skipped)."""
     first_unreadable: str = ""
+
+    @property
+    def missing(self) -> int:
+        """Messages the topics' counts list that could not be reached (damaged storage)."""
+        return max(0, sum(t.count for t in self.topics) - self.messages)
 
     def jumps(self) -> list[str]:
         """One line per edge whose transforms jump back in time: how many, and the first jump."""
@@ -49,15 +56,17 @@ def read_tf(bag: BagReader, *, max_gap: float = 0.5, tolerance: float = 0.0) -> 
     ``tolerance`` defaults to 0: a stamp outside an edge's transforms gets no pose rather than the nearest one.
     """
     tree = TransformTree(max_gap=max_gap, tolerance=tolerance)
-    added = refused = unreadable = 0
+    added = refused = unreadable = read = 0
     first_refusal = first_unreadable = ""
 
     def skip(bad: BadMessage) -> None:
-        nonlocal unreadable, first_unreadable
+        nonlocal unreadable, first_unreadable, read
         unreadable += 1
+        read += 1
         first_unreadable = first_unreadable or f"{bad.topic} at {bad.record_time:.3f} s: {bad.reason}"
 
     for topic, record in bag.tf_messages(on_bad=skip):
+        read += 1
         for transform in record.transforms:
             try:
                 tree.add_transform(transform, static=topic.is_static_tf)
@@ -66,7 +75,7 @@ def read_tf(bag: BagReader, *, max_gap: float = 0.5, tolerance: float = 0.0) -> 
                 first_refusal = first_refusal or f"{topic.name}: {err}"
             else:
                 added += 1
-    return TfReading(tree, tuple(bag.tf_topics), added, refused, first_refusal, unreadable, first_unreadable)
+    return TfReading(tree, tuple(bag.tf_topics), added, read, refused, first_refusal, unreadable, first_unreadable)
 
 
 __all__ = ["TfReading", "read_tf"]

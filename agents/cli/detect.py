@@ -503,6 +503,9 @@ def tf_lines(tf: TfReading) -> list[str]:
         return ["tf: none in the recording"]
     topics = ", ".join(f"{t.name} ({t.count} msgs)" for t in tf.topics)
     out = [f"tf: {topics}: {tf.transforms} transforms, frames {', '.join(tf.tree.frames) or 'none'}"]
+    if tf.missing:
+        out.append(f"  only {tf.messages} of the {tf.messages + tf.missing} tf messages listed could be reached "
+                   "(damaged storage): the tree lacks the transforms of the others")
     if tf.unreadable:
         out.append(f"  {tf.unreadable} tf messages unreadable (skipped), first {tf.first_unreadable}")
     if tf.refused:
@@ -607,6 +610,11 @@ def _detect(
                     break
         except BagError as err:
             damage = str(err)
+    read = sum(r.tally.messages + r.tally.unreadable for r in runs.values())
+    if not (damage or interrupted) and read < total:
+        # rosbags may end a damaged MCAP chunk without an error: the index's counts tell
+        damage = (f"cannot read {str(reader.path)!r} (corrupt, truncated or unsupported): only {read} of the "
+                  f"{total} messages its index lists could be reached")
     damage = damage or tf_damage
     return DetectSummary(
         bag=reader.path,

@@ -246,3 +246,25 @@ def test_a_recording_damaged_past_repair_keeps_the_summary_and_exits_1(
     assert f"stopped early: the recording cannot be read past message {read} of 661" in stdout
     (line,) = stderr.splitlines()
     assert line.startswith("mof detect: error: cannot read") and "spoiled.bag" in line
+
+
+def test_a_damaged_mcap_chunk_the_reader_ends_quietly_is_reported_from_the_index_counts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """rosbags stops at a spoiled MCAP chunk without an error: the counts its index lists show what was lost."""
+    from tests.detector.test_bag_tf import TfScene, write_tf_recording
+
+    write_tf_recording(tmp_path / "ros2", TfScene(scans=60), ros1=False, storage="mcap")
+    data = bytearray(next((tmp_path / "ros2").glob("*.mcap")).read_bytes())
+    third = len(data) // 3
+    data[third : third + 200] = bytes(b ^ 0x5A for b in data[third : third + 200])
+    spoiled = tmp_path / "spoiled.mcap"
+    spoiled.write_bytes(bytes(data))
+    status, stdout, stderr = run_detect([str(spoiled)], capsys)
+    assert status == 1
+    read = sum(v[0] for v in summary_numbers(stdout)["topics"].values())
+    assert 0 < read < 60
+    assert re.search(r"^  only \d+ of the 310 tf messages listed could be reached \(damaged storage\)", stdout,
+                     re.MULTILINE)
+    assert "stopped early: the recording cannot be read past message" in stdout
+    assert stderr.startswith("mof detect: error: cannot read") and "of the 60 messages its index lists" in stderr
