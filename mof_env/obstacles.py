@@ -143,8 +143,8 @@ class Obstacles:
     """All moving obstacles of an episode: scripted ones (closed-form legs) first, then the crowd.
 
     Persons' feet are advanced by :meth:`step_gait` once per physics step;
-    ``feet`` (P, 2, 2) holds them now and ``feet_before`` a step earlier, in
-    the order of ``person_ids``.
+    ``feet`` (P, 2, 2) holds them now, ``feet_before`` a step earlier and
+    ``planted`` (P, 2) which are in stance, in the order of ``person_ids``.
     """
 
     def __init__(
@@ -183,6 +183,7 @@ class Obstacles:
         self._crowd_headings = self._initial_crowd_headings()
         self._gaits: list[tuple[np.ndarray, Gait]] = []
         self.feet = np.zeros((len(self.person_ids), 2, 2))
+        self.planted = np.ones((len(self.person_ids), 2), dtype=bool)
         if len(self.person_ids):
             self._start_gaits()
         self.feet_before = self.feet.copy()
@@ -214,6 +215,7 @@ class Obstacles:
     def _gather_feet(self) -> None:
         for rows, gait in self._gaits:
             self.feet[rows] = gait.feet
+            self.planted[rows] = gait.planted
 
     def step_gait(self, dt: float, positions: np.ndarray, velocities: np.ndarray, headings: np.ndarray) -> None:
         """Move the persons' feet over one physics step of ``dt`` s to the bodies' state at its end."""
