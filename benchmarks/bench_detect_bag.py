@@ -132,7 +132,8 @@ def main() -> None:
     print(f"mof detect on {args.bag.name}: {scans:.0f} scans, {span:.1f} s of recording; "
           f"median of {args.runs} runs, one process each\n")
     rows = [
-        ("no tf (scan matching): peak resident set", f"{rss:.1f} MB", f"<= {TARGET_RSS_MB:.0f} MB", rss <= TARGET_RSS_MB),
+        ("no tf (scan matching): peak resident set", f"{rss:.1f} MB", f"<= {TARGET_RSS_MB:.0f} MB",
+         rss <= TARGET_RSS_MB),
         ("  baseline: import numpy + rosbags", f"{floor_rss:.1f} MB", "", None),
         ("  baseline: read + decode all scans", f"{read_rss:.1f} MB", "", None),
         ("no tf (scan matching): wall time, whole process", f"{wall:.3f} s", "", None),

@@ -36,6 +36,9 @@ if TYPE_CHECKING:
     from detector.transforms import TransformTree
     from detector.visual import FrameDrawer, GifWriter
 
+    PoseOf = Callable[[SensorMessage, dict[str, "Pose2D"]], "Pose2D | str"]
+    """How one frame's pose is found for a message, given the poses found before it: the pose, or why none."""
+
 Pose2D = tuple[float, float, float]
 CONFIG_CHOICES = ("default", "paper")
 WORLD_AND_BASE_FRAMES = ("base_link", "odom", "map")
@@ -798,7 +801,7 @@ class SensorPoses:
         self.mount = mount
         self.scan_matching = scan_matching
         self.optical = optical
-        self._plans: dict[str, list[tuple[str, Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]]]] = {}
+        self._plans: dict[str, list[tuple[str, PoseOf]]] = {}
         self._odometry: ScanOdometry | None = None
         self._odometry_origin: Pose2D | None = None
 
@@ -820,17 +823,14 @@ class SensorPoses:
         return poses
 
     # ------------------------------------------------------------ planning
-    def _plan(
-        self, msg: SensorMessage, tally: TopicTally
-    ) -> list[tuple[str, Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]]]:
+    def _plan(self, msg: SensorMessage, tally: TopicTally) -> list[tuple[str, PoseOf]]:
         """How each frame's pose is found for messages of ``msg``'s frame; sources and notes go to ``tally``."""
         from detector.bag import ScanMessage
-        from detector.transforms import compose
 
         sensor = msg.frame_id.lstrip("/")
         mount = self.mount or (0.0, 0.0, 0.0)
         given = "--mount" if self.mount is not None else "0,0,0 (no --mount)"
-        plan: list[tuple[str, Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]]] = []
+        plan: list[tuple[str, PoseOf]] = []
 
         def source(frame: str, text: str) -> None:
             tally.frames.setdefault(frame, FrameTally()).source = text
@@ -860,7 +860,7 @@ class SensorPoses:
                 plan.append((frame, self._tf(frame, sensor, optical)))
                 source(frame, f"tf ({frame} -> {sensor})")
             elif not base_from_tf and self._linked(frame, BASE):
-                plan.append((frame, self._tf_with_mount(frame, mount, compose)))
+                plan.append((frame, self._tf_with_mount(frame, mount)))
                 source(frame, f"tf ({frame} -> {BASE}) with the mount {given}")
             elif frame == ODOM and self.scan_matching and isinstance(msg, ScanMessage):
                 plan.append((frame, self._matched))
@@ -875,13 +875,15 @@ class SensorPoses:
         return plan
 
     def _linked(self, target: str, source: str) -> bool:
+        """Whether the tree names both frames and links them."""
         tree = self.tree
-        return tree is not None and target in tree.frames and source in tree.frames and tree.can_transform(target, source)
+        if tree is None:
+            return False
+        frames = tree.frames
+        return target in frames and source in frames and tree.can_transform(target, source)
 
     # ------------------------------------------------------------ sources
-    def _tf(
-        self, target: str, sensor: str, optical: bool = False
-    ) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
+    def _tf(self, target: str, sensor: str, optical: bool = False) -> PoseOf:
         from detector.transforms import TransformError, compose
 
         tree = self.tree
@@ -898,9 +900,9 @@ class SensorPoses:
 
         return pose_of
 
-    def _tf_with_mount(
-        self, target: str, mount: Pose2D, compose: Callable[[Pose2D, Pose2D], Pose2D]
-    ) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
+    def _tf_with_mount(self, target: str, mount: Pose2D) -> PoseOf:
+        from detector.transforms import compose
+
         base_pose = self._tf(target, BASE)
 
         def pose_of(msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
@@ -937,7 +939,7 @@ def _optical_setting(projection: Mapping[str, object]) -> bool | None:
     return optical if isinstance(optical, bool) else None
 
 
-def _same_as(frame: str) -> Callable[[SensorMessage, dict[str, Pose2D]], Pose2D | str]:
+def _same_as(frame: str) -> PoseOf:
     def pose_of(_msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
         return poses[frame] if frame in poses else f"as {frame}, which has none"
 

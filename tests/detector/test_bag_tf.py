@@ -128,7 +128,7 @@ def write_tf_recording(
     scans = real_scans(scene.scans, source)
     start, end = scans[0].stamp, scans[-1].stamp
     records = [("/scan", s.stamp, _laserscan(s, ros1)) for s in scans]
-    records += [(topic, stamp, _tfmessage(transforms, ros1)) for topic, stamp, transforms in tf_messages(scene, start, end)]
+    records += [(topic, stamp, _tfmessage(tfs, ros1)) for topic, stamp, tfs in tf_messages(scene, start, end)]
     records.sort(key=lambda r: r[1])
     _write(path, records, ros1, storage)
     return scans
