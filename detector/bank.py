@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
 from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, at_stamps, followed_runs, report_rows, scored_rows
 from detector.segmentation import ScanGeometry, Segments
+from detector.track_layer import TrackLayer
+from detector.track_report import moving_confidence, sensor_covariances, track_rows
 from detector.tracking import NO_PARENT, NOT_MOVED, History, follow, segment_and_link
 
 if TYPE_CHECKING:
@@ -34,6 +37,9 @@ MIN_SCAN_GAP = 1e-7
 _PREFILTER = {"surface": 1.0, "centre": 0.5}
 _STILL_POSE = (0.0, 0.0, 0.0)
 _NO_POSES = np.empty((0, 4))
+_NO_LINKS = np.full(1, NO_PARENT)
+_NO_IDS = np.zeros(0, dtype=np.int64)
+_NO_COVARIANCES = np.zeros((0, 2, 2))
 _OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)  # their results need no checking
 _FramePlan = tuple[tuple[str, ...], int, bool, "list[int] | None", "list[int] | None"]
 
@@ -43,7 +49,10 @@ class _Slot:
     """One scan in the bank: its stamp, segmentation, sensor poses and link to the previous scan."""
 
     stamp: float
-    segments: Segments
+    ranges: np.ndarray
+    """The (EMA'd) ranges; +inf where there was no return."""
+    segments: Segments | None
+    """Algorithm 1's runs (None with the track layer, which segments the scan itself)."""
     poses: dict[str, Pose2D]
     parent: np.ndarray
     rows: np.ndarray
@@ -55,12 +64,12 @@ class _Slot:
 
     @classmethod
     def make(
-        cls, stamp: float, segments: Segments, poses: dict[str, Pose2D], parent: np.ndarray, time_increment: float,
-        motion: Pose2D | None,
+        cls, stamp: float, ranges: np.ndarray, segments: Segments | None, poses: dict[str, Pose2D],
+        parent: np.ndarray, time_increment: float, motion: Pose2D | None,
     ) -> _Slot:
         """The slot of a scan, with its pose rows."""
         rows = np.array([(x, y, math.cos(yaw), math.sin(yaw)) for x, y, yaw in poses.values()]) if poses else _NO_POSES
-        return cls(stamp, segments, poses, parent, rows, time_increment, motion)
+        return cls(stamp, ranges, segments, poses, parent, rows, time_increment, motion)
 
     def pose_rows(self, index: list[int] | None) -> np.ndarray:
         """The rows of the poses at ``index`` (``None``: all, in their order)."""
@@ -91,7 +100,8 @@ class Bank:
         Frames in which objects are wanted; a frame whose pose is missing at the
         newest or oldest scan is left out and makes ``transform_ok`` false.
     confidence:
-        ``fn(obj, config, dt, width_old, transform_ok) -> float``; the paper's Eq. 1 by default.
+        ``fn(obj, config, dt, width_old, transform_ok) -> float``; by default the paper's Eq. 1, and
+        with the track layer the probability that the track moves faster than its ``min_speed``.
     """
 
     def __init__(
@@ -142,6 +152,14 @@ class Bank:
         self._no_objects: dict[tuple[str, ...], MovingObjectArray] = {}
         self._plans: dict[tuple[tuple[str, ...], tuple[str, ...]], _FramePlan] = {}
         cfg, g = self.config, self.geometry
+        self.track_layer = None if cfg.track_layer is None else TrackLayer(
+            cfg.track_layer, angle_min=g.angle_min, angle_increment=g.angle_increment, n_points=g.n_points,
+            range_min=self._dist_min, range_max=self._dist_max,
+        )
+        """The track layer (None: Algorithm 1's report); see :mod:`detector.track_layer`."""
+        self._confidence_given = confidence is not None
+        self._widths: dict[int, float] = {}
+        self._directions = self._unit[1:].T.copy()
         self._thresholds = (  # report_rows' settings, in its order
             cfg.th_speed_min, cfg.move_beams, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
             cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
@@ -177,7 +195,7 @@ class Bank:
         """The newest (EMA'd) scan; +inf where there was no return."""
         if not self._slots:
             raise ValueError("the bank holds no scan yet")
-        return self._slots[-1].segments.ranges
+        return self._slots[-1].ranges
 
     @property
     def newest_stamp(self) -> float | None:
@@ -265,7 +283,9 @@ class Bank:
         pose_map = self._checked_poses(poses)
         size = self._measured_size(stamp) if self._size is None else None
         if self.config.alpha < 1.0 and self._slots:
-            r = self._smoothed(r, self._slots[-1].segments.ranges)
+            r = self._smoothed(r, self._slots[-1].ranges)
+        if self.track_layer is not None:
+            return self._add_to_track_layer(stamp, r, pose_map, spin, size)
         previous = self._slots[-1] if self._slots else None
         cfg = self.config
         moved = self._motion(previous.poses, pose_map) if previous and cfg.ego_compensation else None
@@ -277,7 +297,7 @@ class Bank:
         )
         # A user's confidence function may fail on this scan's objects: then the bank forgets the scan.
         saved = None if isinstance(self.confidence, _OWN_CONFIDENCES) else self._state()
-        self._slots.append(_Slot.make(stamp, segments, pose_map, parent, spin, moved))
+        self._slots.append(_Slot.make(stamp, r, segments, pose_map, parent, spin, moved))
         if self._links is not None:
             self._keep_links(self._count, parent)
         self._count += 1
@@ -294,6 +314,64 @@ class Bank:
         except Exception:
             self._slots, self._links, self._count, self._first_stamp, self._size = saved
             raise
+
+    def _add_to_track_layer(
+        self, stamp: float, r: np.ndarray, pose_map: dict[str, Pose2D], spin: float, size: int | None
+    ) -> MovingObjectArray:
+        """:meth:`add_scan` with the track layer: store the scan, update the tracks, report the moving ones."""
+        # A user's confidence function may fail on this scan's objects: then the bank forgets the scan.
+        saved = (copy.deepcopy(self.track_layer), self._state(), self._widths) if self._confidence_given else None
+        try:
+            return self._track(stamp, r, pose_map, spin, size)
+        except Exception:
+            if saved is not None:
+                self.track_layer, (self._slots, self._links, self._count, self._first_stamp, self._size), \
+                    self._widths = saved
+            raise
+
+    def _track(
+        self, stamp: float, r: np.ndarray, pose_map: dict[str, Pose2D], spin: float, size: int | None
+    ) -> MovingObjectArray:
+        layer = self.track_layer
+        world = next((f for f in WORLD_FRAMES if f in pose_map), None)
+        spinning = spin if self.config.sweep_compensation else 0.0
+        tracks = layer.add_scan(stamp, r, pose_map[world] if world else None, spinning)
+        self._slots.append(_Slot.make(stamp, r, None, pose_map, _NO_LINKS, spin, None))
+        self._count += 1
+        if self._first_stamp is None:
+            self._first_stamp = stamp
+        if size is not None:
+            self._size = size
+            self._slots = deque(self._slots, maxlen=size)
+        measured = layer.measured
+        seen = tracks.measurement >= 0
+        self._widths = {int(i): self._widths.get(int(i), 0.0) for i in tracks.ids}
+        for i, m in zip(tracks.ids[seen].tolist(), tracks.measurement[seen].tolist()):
+            self._widths[i] = float(measured.widths[m])
+        newest, oldest = self._slots[-1], self._slots[0]
+        names, _, transform_ok, new_index, old_index = self._frame_plan(tuple(newest.poses), tuple(oldest.poses))
+        confidence = moving_confidence(tracks, layer.config.tracks.min_speed)
+        keep = tracks.moving
+        if not keep.any():
+            return self._empty(stamp, names, transform_ok)
+        world_poses = (newest.poses.get(world), oldest.poses.get(world)) if world else (None, None)
+        widths = np.array([self._widths[i] for i in tracks.ids.tolist()])
+        table = track_rows(tracks, keep, measured, widths, r, self.geometry, self._directions, world_poses,
+                           stamp - oldest.stamp, newest.pose_rows(new_index), oldest.pose_rows(old_index))
+        covariances = {
+            "track_ids": tracks.ids[keep],
+            "position_covariances": sensor_covariances(tracks.position_covariances[keep], world_poses[0]),
+            "velocity_covariances": sensor_covariances(tracks.velocity_covariances[keep], world_poses[0]),
+        }
+        if self._confidence_given:
+            array = self._array(table, names, stamp, oldest.stamp, transform_ok)._replace(**covariances)
+            values = [self.confidence(o, self.config, array.dt, o.width_old, transform_ok) for o in array]
+            array = array.with_confidence(self._checked_confidence(values, len(array)))
+        else:
+            array = self._array(table, names, stamp, oldest.stamp, transform_ok, confidence[keep])
+            array = array._replace(**covariances)
+        reported = array.confidence >= self.config.th_conf_min
+        return array if reported.all() else array.select(reported)
 
     def _state(self) -> tuple[deque[_Slot], np.ndarray | None, int, float | None, int | None]:
         """Copies of what storing a scan changes."""
@@ -542,10 +620,15 @@ class Bank:
         return self._empty(stamp, names, transform_ok)
 
     def _empty(self, stamp: float, names: tuple[str, ...], transform_ok: bool) -> MovingObjectArray:
-        """No objects at ``stamp``, in the frames ``names`` (the sensor's first)."""
+        """No objects at ``stamp``, in the frames ``names`` (the sensor's first); with the track layer's
+        (empty) track columns when it is on."""
         empty = self._no_objects.get(names)
         if empty is None:
-            empty = self._no_objects[names] = MovingObjectArray.empty(0.0, self.name, self.sensor_frame, names[1:])
+            empty = MovingObjectArray.empty(0.0, self.name, self.sensor_frame, names[1:])
+            if self.track_layer is not None:
+                empty = empty._replace(track_ids=_NO_IDS, position_covariances=_NO_COVARIANCES,
+                                       velocity_covariances=_NO_COVARIANCES)
+            self._no_objects[names] = empty
         return empty._replace(stamp=stamp, stamp_old=stamp, transform_ok=transform_ok)
 
     def _checked_confidence(self, values: Any, count: int) -> np.ndarray:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, Mapping
+from typing import Any, ClassVar, Literal, Mapping
 
+from detector.track_layer import TrackLayerConfig
 from detector.validation import check_bool, check_int, check_number, from_mapping
 
 PositionEstimate = Literal["surface", "centre"]
@@ -82,8 +83,14 @@ class BankConfig:
     """Shadow suppression: a beam whose range changed less than this is static."""
     static_fraction: float = 0.6
     """Shadow suppression: a run with at least this share of static beams is static."""
+    track_layer: TrackLayerConfig | None = None
+    """The track layer (:mod:`detector.track_layer`; ``{}`` in a mapping for its defaults): segments across
+    dropouts, static structure left out, legs paired into persons, a Kalman filter per track; the report is
+    its moving tracks, with ids and covariances, instead of Algorithm 1's. ``None``: Algorithm 1's report."""
     name: str = "lidar"
     """The preset these settings come from (``lidar`` for the bare constructor's)."""
+
+    NESTED: ClassVar[dict[str, type]] = {"track_layer": TrackLayerConfig}
 
     def __post_init__(self) -> None:
         check_int("bank_size", self.bank_size, 2, MAX_BANK_SIZE, optional=True)
@@ -115,6 +122,9 @@ class BankConfig:
             check_bool(flag, getattr(self, flag))
         check_number("static_tolerance", self.static_tolerance, 0.0, math.inf, low_open=True)
         check_number("static_fraction", self.static_fraction, 0.0, 1.0, low_open=True)
+        if self.track_layer is not None and not isinstance(self.track_layer, TrackLayerConfig):
+            raise TypeError(f"track_layer must be a TrackLayerConfig, a mapping of its fields or None, "
+                            f"got {type(self.track_layer).__name__}")
 
     # ----------------------------------------------------------------- presets
     @classmethod
@@ -163,8 +173,9 @@ class BankConfig:
     # ------------------------------------------------------------ conversions
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> BankConfig:
-        """Build from a mapping; unknown keys raise an error listing the valid ones."""
-        return from_mapping(cls, values)
+        """Build from a mapping (``track_layer`` as a sub-mapping or None); unknown keys raise an error
+        listing the valid ones."""
+        return from_mapping(cls, values, cls.NESTED)
 
     def replace(self, **changes: Any) -> BankConfig:
         """A copy with some fields changed (validated, unknown keys rejected)."""
@@ -182,6 +193,7 @@ _PAPER: dict[str, Any] = dict(
     ego_compensation=False,
     predictive_seeding=False,
     sweep_compensation=False,
+    track_layer=None,
 )
 """The options beyond the paper, all off."""
 

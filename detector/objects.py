@@ -75,6 +75,12 @@ class MovingObject:
     """Position in the oldest scan, sensor frame of that scan."""
     transform_ok: bool
     """Whether every requested frame could be given."""
+    track_id: int = -1
+    """The track layer's id of the object, stable over its track's life (-1: Algorithm 1's report, no track)."""
+    position_covariance: tuple[Vec2, Vec2] | None = None
+    """The track's position covariance (m^2) in the sensor frame (None: no track)."""
+    velocity_covariance: tuple[Vec2, Vec2] | None = None
+    """The track's velocity covariance ((m/s)^2) in the sensor frame (None: no track)."""
 
     @property
     def map_frame(self) -> str | None:
@@ -185,6 +191,12 @@ class MovingObjectArray(Sequence[MovingObject]):
     """(K, 2) first and last beam index of each object in the newest scan (inclusive)."""
     transform_ok: bool = True
     extra: Mapping[str, Any] = field(default_factory=dict)
+    track_ids: np.ndarray | None = None
+    """(K,) int64 ids of the track layer's tracks (None: Algorithm 1's report, no tracks)."""
+    position_covariances: np.ndarray | None = None
+    """(K, 2, 2) the tracks' position covariances (m^2), sensor frame."""
+    velocity_covariances: np.ndarray | None = None
+    """(K, 2, 2) the tracks' velocity covariances ((m/s)^2), sensor frame."""
 
     # ------------------------------------------------------------- sequence
     def __len__(self) -> int:
@@ -241,7 +253,9 @@ class MovingObjectArray(Sequence[MovingObject]):
             for name, c in self.frames.items()
         }
         columns = {name: getattr(self, name)[keep] for name in _SCALAR_COLUMNS}
-        return self._replace(frames=frames, positions_old=self.positions_old[keep], beams=self.beams[keep], **columns)
+        tracks = {name: None if getattr(self, name) is None else getattr(self, name)[keep] for name in _TRACK_COLUMNS}
+        return self._replace(frames=frames, positions_old=self.positions_old[keep], beams=self.beams[keep],
+                             **columns, **tracks)
 
     def _replace(self, **changes: Any) -> MovingObjectArray:
         # A shallow copy with fields set directly: dataclasses.replace re-runs __init__ and is slow here.
@@ -263,6 +277,7 @@ class MovingObjectArray(Sequence[MovingObject]):
             for name, c in self.frames.items()
         }
         own = states[self.sensor_frame]
+        tracked = self.track_ids is not None
         return MovingObject(
             stamp=self.stamp,
             sensor_frame=self.sensor_frame,
@@ -275,6 +290,9 @@ class MovingObjectArray(Sequence[MovingObject]):
             dt=self.dt,
             position_old=_vec(self.positions_old[k]),
             transform_ok=self.transform_ok,
+            track_id=int(self.track_ids[k]) if tracked else -1,
+            position_covariance=_matrix(self.position_covariances[k]) if tracked else None,
+            velocity_covariance=_matrix(self.velocity_covariances[k]) if tracked else None,
             **{name: float(getattr(self, name)[k]) for name in _SCALAR_COLUMNS},
         )
 
@@ -304,6 +322,7 @@ class MovingObjectArray(Sequence[MovingObject]):
         )
 
 
+_TRACK_COLUMNS = ("track_ids", "position_covariances", "velocity_covariances")
 _NONE = np.zeros(0)
 _NONE2 = np.zeros((0, 2))
 _NO_BEAMS = np.zeros((0, 2), dtype=np.intp)
@@ -313,6 +332,10 @@ for _empty in (_NONE, _NONE2, _NO_BEAMS):
 
 def _vec(v: np.ndarray) -> Vec2:
     return (float(v[0]), float(v[1]))
+
+
+def _matrix(m: np.ndarray) -> tuple[Vec2, Vec2]:
+    return ((float(m[0, 0]), float(m[0, 1])), (float(m[1, 0]), float(m[1, 1])))
 
 
 def _normalized(v: np.ndarray) -> np.ndarray:

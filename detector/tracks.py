@@ -12,6 +12,8 @@
 - a track is *confirmed* after ``confirm_hits`` updates, *coasts* (predicted
   only) through missed scans and is deleted after ``max_coast`` seconds
   unseen; unpaired measurements start tentative tracks; ids are never reused;
+- of two tracks closer than ``merge_distance``, the one with fewer updates is
+  deleted;
 - a track *moves* when its speed exceeds both ``min_speed`` and
   ``moving_sigmas`` standard deviations of its speed estimate.
 """
@@ -38,16 +40,19 @@ class TrackConfig:
     """Spectral density of the white-noise acceleration (m^2/s^3): how fast a track's velocity may change."""
     measurement_noise: float = 0.05
     """Standard deviation of a measured position (m), unless the caller gives one per measurement."""
-    initial_speed: float = 1.5
+    initial_speed: float = 0.8
     """Standard deviation of a new track's velocity (m/s) in each axis."""
     gate: float = 3.0
     """A measurement may update a track within this Mahalanobis distance of its prediction."""
     max_gate_distance: float = 1.0
     """... and within this many metres of it, however uncertain the track."""
-    confirm_hits: int = 3
+    confirm_hits: int = 5
     """Updates after which a track is confirmed."""
     max_coast: float = 0.6
     """A track unseen for longer than this (s) is deleted; a tentative one after its first miss."""
+    merge_distance: float = 0.3
+    """Of two tracks closer than this (m), the one with fewer updates is deleted: one object, two tracks
+    (0: never merged)."""
     min_speed: float = 0.15
     """A track moves only above this speed (m/s) ..."""
     moving_sigmas: float = 1.0
@@ -61,6 +66,7 @@ class TrackConfig:
         check_number("tracks.max_gate_distance", self.max_gate_distance, 0.0, 100.0, low_open=True)
         check_int("tracks.confirm_hits", self.confirm_hits, 1, 1000)
         check_number("tracks.max_coast", self.max_coast, 0.0, 60.0)
+        check_number("tracks.merge_distance", self.merge_distance, 0.0, 100.0)
         check_number("tracks.min_speed", self.min_speed, 0.0, 100.0)
         check_number("tracks.moving_sigmas", self.moving_sigmas, 0.0, 100.0)
 
@@ -111,20 +117,27 @@ class Tracker:
     def __len__(self) -> int:
         return int(self._ids.shape[0])
 
-    def update(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None = None) -> TrackArray:
+    def update(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None = None,
+               delays: np.ndarray | None = None) -> TrackArray:
         """Predict every track to ``stamp``, pair them with the measured ``positions`` (K, 2) and update.
 
-        ``noise``: each measurement's position standard deviation (K,), m;
-        the config's ``measurement_noise`` when None.
+        ``noise``: each measurement's position standard deviation (K,), m, or
+        its position covariance (K, 2, 2), m^2; the config's
+        ``measurement_noise`` when None. ``delays``: when each position was
+        measured, in seconds after ``stamp`` (K,) (a spinning sensor's beams);
+        None: at ``stamp``. The tracks report their states at ``stamp``.
         """
         stamp, z, r = self._checked(stamp, positions, noise)
+        tau = np.zeros(len(z)) if delays is None else np.asarray(delays, dtype=float).reshape(-1)
+        if tau.shape != (len(z),) or not np.isfinite(tau).all():
+            raise ValueError(f"delays must be {len(z)} finite times (s), got {delays!r}")
         if self.stamp is not None:
             self._predict(stamp - self.stamp)
         self.stamp = stamp
-        pairs = self._assign(z, r)
+        pairs = self._assign(z, r, tau)
         measurement = np.full(len(self), -1, dtype=np.int64)
         for track, k in pairs:
-            self._correct(track, z[k], r[k])
+            self._correct(track, z[k], r[k], tau[k])
             measurement[track] = k
         self._hits[measurement >= 0] += 1
         self._last_seen[measurement >= 0] = stamp
@@ -152,11 +165,17 @@ class Tracker:
         if not np.isfinite(z).all():
             raise ValueError("positions must be finite")
         if noise is None:
-            r = np.full(len(z), self.config.measurement_noise)
-        else:
-            r = np.asarray(noise, dtype=float).reshape(-1)
-            if r.shape != (len(z),) or not (np.isfinite(r).all() and (r > 0).all()):
+            return stamp, z, np.full(len(z), self.config.measurement_noise**2)[:, None, None] * np.eye(2)
+        r = np.asarray(noise, dtype=float)
+        if r.shape == (len(z),):
+            if not (np.isfinite(r).all() and (r > 0).all()):
                 raise ValueError(f"noise must be {len(z)} positive finite standard deviations, got {noise!r}")
+            return stamp, z, (r**2)[:, None, None] * np.eye(2)
+        if r.shape != (len(z), 2, 2) or not np.isfinite(r).all():
+            raise ValueError(f"noise must be {len(z)} standard deviations or ({len(z)}, 2, 2) covariances, "
+                             f"got shape {r.shape}")
+        if not (np.allclose(r, r.transpose(0, 2, 1)) and (np.linalg.eigvalsh(r) > 0).all()):
+            raise ValueError("noise covariances must be symmetric and positive definite")
         return stamp, z, r
 
     def _predict(self, dt: float) -> None:
@@ -170,12 +189,16 @@ class Tracker:
         self._x = self._x @ f.T
         self._p = f @ self._p @ f.T + noise
 
-    def _assign(self, z: np.ndarray, r: np.ndarray) -> list[tuple[int, int]]:
+    def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> list[tuple[int, int]]:
         """Gated global assignment of measurements to tracks: (track, measurement) pairs."""
         if len(self) == 0 or len(z) == 0:
             return []
-        d = z[None, :, :] - self._x[:, None, :2]  # (T, K, 2)
-        s = self._p[:, None, :2, :2] + (r**2)[None, :, None, None] * np.eye(2)
+        # each measurement sees a track where it is ``tau`` after the stamp: H = [I, tau I]
+        h = np.zeros((len(z), 2, STATE))
+        h[:, 0, 0] = h[:, 1, 1] = 1.0
+        h[:, 0, 2] = h[:, 1, 3] = tau
+        d = z[None, :, :] - np.einsum("kij,tj->tki", h, self._x)  # (T, K, 2)
+        s = np.einsum("kij,tjl,kml->tkim", h, self._p, h) + r[None, :, :, :]
         mahalanobis2 = np.einsum("tki,tkij,tkj->tk", d, np.linalg.inv(s), d)
         allowed = (mahalanobis2 <= self.config.gate**2) & (np.hypot(d[..., 0], d[..., 1]) <= self.config.max_gate_distance)
         if not allowed.any():
@@ -184,20 +207,21 @@ class Tracker:
         rows, cols = linear_sum_assignment(cost)
         return [(int(t), int(k)) for t, k in zip(rows, cols) if allowed[t, k]]
 
-    def _correct(self, track: int, z: np.ndarray, r: float) -> None:
+    def _correct(self, track: int, z: np.ndarray, r: np.ndarray, tau: float) -> None:
         p = self._p[track]
-        s = p[:2, :2] + r**2 * np.eye(2)
-        gain = p[:, :2] @ np.linalg.inv(s)
-        self._x[track] = self._x[track] + gain @ (z - self._x[track, :2])
-        joseph = np.eye(STATE) - gain @ np.eye(2, STATE)
-        self._p[track] = joseph @ p @ joseph.T + (r**2) * gain @ gain.T
+        h = np.array([[1.0, 0.0, tau, 0.0], [0.0, 1.0, 0.0, tau]])
+        s = h @ p @ h.T + r
+        gain = p @ h.T @ np.linalg.inv(s)
+        self._x[track] = self._x[track] + gain @ (z - h @ self._x[track])
+        joseph = np.eye(STATE) - gain @ h
+        self._p[track] = joseph @ p @ joseph.T + gain @ r @ gain.T
 
     def _start(self, z: np.ndarray, r: np.ndarray, stamp: float) -> None:
         n = len(z)
         x = np.zeros((n, STATE))
         x[:, :2] = z
         p = np.zeros((n, STATE, STATE))
-        p[:, 0, 0] = p[:, 1, 1] = r**2
+        p[:, :2, :2] = r
         p[:, 2, 2] = p[:, 3, 3] = self.config.initial_speed**2
         self._x = np.concatenate((self._x, x))
         self._p = np.concatenate((self._p, p))
@@ -209,7 +233,18 @@ class Tracker:
     def _survivors(self, stamp: float) -> np.ndarray:
         unseen = stamp - self._last_seen
         confirmed = self._hits >= self.config.confirm_hits
-        return np.where(confirmed, unseen <= self.config.max_coast, unseen == 0.0)
+        alive = np.where(confirmed, unseen <= self.config.max_coast, unseen == 0.0)
+        return alive & ~self._duplicates(alive)
+
+    def _duplicates(self, alive: np.ndarray) -> np.ndarray:
+        """Tracks within ``merge_distance`` of a living track with more updates (the older on a tie)."""
+        limit = self.config.merge_distance
+        if limit <= 0 or len(self) < 2:
+            return np.zeros(len(self), dtype=bool)
+        d = np.hypot(*(self._x[:, None, :2] - self._x[None, :, :2]).transpose(2, 0, 1))
+        stronger = (self._hits[None, :] > self._hits[:, None]) | (
+            (self._hits[None, :] == self._hits[:, None]) & (self._ids[None, :] < self._ids[:, None]))
+        return ((d < limit) & stronger & alive[None, :]).any(axis=1)
 
     def _report(self, measurement: np.ndarray) -> TrackArray:
         velocity_cov = self._p[:, 2:, 2:]

@@ -68,7 +68,7 @@ def check_mount(name: str, mount: Any, size: int) -> None:
 
 
 def from_mapping(cls: type[T], values: Mapping[str, Any] | T, nested: Mapping[str, type] | None = None) -> T:
-    """Build the dataclass ``cls`` from a mapping (nested dataclass fields from sub-mappings).
+    """Build the dataclass ``cls`` from a mapping (nested dataclass fields from sub-mappings, or None).
 
     Unknown keys raise an error listing the valid ones; an instance of ``cls`` is returned as is.
     """
@@ -82,7 +82,7 @@ def from_mapping(cls: type[T], values: Mapping[str, Any] | T, nested: Mapping[st
         raise ValueError(f"unknown {cls.__name__} field(s) {unknown}; valid fields: {sorted(valid)}")
     kwargs = dict(values)
     for key, sub in (nested or {}).items():
-        if key in kwargs:
+        if kwargs.get(key) is not None:
             kwargs[key] = from_mapping(sub, kwargs[key], getattr(sub, "NESTED", None))
     return cls(**kwargs)
 

@@ -28,7 +28,7 @@ def feed(bank, times, y0=-0.5):
 
 
 def snapshot(bank):
-    return [(s.stamp, s.segments.ranges.copy()) for s in bank._slots]
+    return [(s.stamp, s.ranges.copy()) for s in bank._slots]
 
 
 def assert_unchanged(bank, before):

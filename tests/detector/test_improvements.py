@@ -11,6 +11,8 @@ from tests.scenes import driving_scene, room_walls, scan, score_scene, spinning_
 N = 360
 STEP = 2 * math.pi / N
 ANGLES = -math.pi + STEP * np.arange(N)
+TRACK_LAYER = {"track_layer": {}}
+"""The track layer with its defaults; the other options are Algorithm 1's."""
 
 
 def bank(config):
@@ -24,10 +26,18 @@ def score_driving(config, yaw_rate):
 
 
 @pytest.mark.parametrize("yaw_rate", [0.0, 1.0])
-def test_driving_robot_finds_people_and_not_the_static_world(yaw_rate):
-    ours = score_driving(BankConfig.lidar(bank_size=6), yaw_rate)
+@pytest.mark.parametrize("layer", ["track layer", "Algorithm 1"])
+def test_driving_robot_finds_people_and_not_the_static_world(yaw_rate, layer):
+    """Algorithm 1 with every option beats the paper's settings on every count; the track layer finds more
+    (Algorithm 1 loses walkers behind pillars) and reports a few static things as moving while their
+    tracks' velocities settle."""
+    tracks = layer == "track layer"
+    ours = score_driving(BankConfig.lidar(bank_size=6, **(TRACK_LAYER if tracks else {})), yaw_rate)
     paper = score_driving(BankConfig.paper_laserscan(bank_size=6), yaw_rate)
     rate, false, velocity_error = ours
+    if tracks:
+        assert rate >= 0.85 and rate > paper[0] and false <= 0.25 and velocity_error <= 0.12
+        return
     assert rate >= 0.75
     assert false <= 0.2
     assert velocity_error <= 0.1
@@ -135,6 +145,16 @@ def test_sweep_compensation_on_a_driving_turning_sensor():
     # velocity instead would leave the sensor's motion during the sweep in them (0.065 m here).
     assert rate == 1.0 and position_error < 0.03 and velocity_error < 0.1
     assert position_error < 0.5 * naive_position
+
+
+@pytest.mark.parametrize("motion", [{"speed": 2.0}, {"speed": 2.0, "sensor_speed": 0.5, "yaw_rate": 0.5}])
+def test_the_track_layer_takes_each_measurement_at_its_beams_time(motion):
+    """The track layer's sweep compensation: returns placed where the sensor was, measurements at their time."""
+    config = BankConfig.lidar(bank_size=6, **TRACK_LAYER)
+    rate, position_error, velocity_error = score_spinning(config, SPIN, **motion)
+    _, naive_position, _ = score_spinning(config.replace(sweep_compensation=False), SPIN, **motion)
+    assert rate == 1.0 and position_error < 0.045 and velocity_error < 0.1
+    assert position_error < 0.75 * naive_position
 
 
 def test_a_scan_may_give_its_own_time_increment():

@@ -86,9 +86,11 @@ def finite_output(out: MovingObjectArray) -> bool:
     return bool(confidence_ok and math.isfinite(out.stamp) and all(np.isfinite(c).all() for c in columns))
 
 
-def make_bank(n: int, full: bool, size: int | None, constant: bool) -> Bank:
+def make_bank(n: int, full: bool, size: int | None, constant: bool, track_layer: bool = False) -> Bank:
+    """A bank of Algorithm 1 (whose loops numba compiles), or of the track layer."""
     fov = 2 * math.pi if full else 1.5 * math.pi
-    return Bank(BankConfig.lidar(bank_size=size, rate_messages=8), angle_min=-fov / 2, angle_increment=fov / n,
+    layer = {"track_layer": {}} if track_layer else {}
+    return Bank(BankConfig.lidar(bank_size=size, rate_messages=8, **layer), angle_min=-fov / 2, angle_increment=fov / n,
                 n_points=n, range_min=0.05, range_max=8.0, time_increment=spinning_increment(n),
                 confidence=ConstantConfidence(1.0) if constant else None)
 
@@ -100,14 +102,14 @@ def spinning_increment(n: int) -> float:
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from([90, 180, 360]), st.booleans(), st.sampled_from([None, 3, 6]),
-       st.booleans())
+       st.booleans(), st.booleans())
 def test_a_bank_raises_only_documented_errors_outputs_finite_values_and_ignores_what_it_rejects(
-    seed, n, full, size, constant
+    seed, n, full, size, constant, track_layer
 ):
     rng = np.random.default_rng(seed)
     fov = 2 * math.pi if full else 1.5 * math.pi
     angles = -fov / 2 + (fov / n) * np.arange(n)
-    bank, twin = make_bank(n, full, size, constant), make_bank(n, full, size, constant)
+    bank, twin = (make_bank(n, full, size, constant, track_layer) for _ in range(2))
     last, accepted = 0.0, 0
     for _ in range(40):
         stamp = random_stamp(rng, last)

@@ -53,8 +53,9 @@ def test_a_track_coasts_through_missed_scans_and_is_deleted_after_max_coast():
 
 
 def test_tentative_tracks_need_confirm_hits_and_die_on_their_first_miss():
-    _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=4)
-    assert [bool(r.confirmed[0]) for r in reports] == [False, False, True, True]
+    hits = TrackConfig().confirm_hits
+    _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=hits + 1)
+    assert [bool(r.confirmed[0]) for r in reports] == [False] * (hits - 1) + [True, True]
     _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=3, drop=lambda k, i: k == 1)
     assert len(reports[1]) == 0 and reports[2].ids.tolist() == [1]  # a new id: ids are never reused
 
@@ -95,3 +96,32 @@ def test_bad_settings_name_the_field():
         TrackConfig(gate=0.0)
     with pytest.raises(TypeError, match="TrackConfig"):
         Tracker({"gate": 3.0})
+
+
+def test_measurements_taken_after_the_stamp_update_the_track_where_it_was_then():
+    """A spinning sensor's measurement 50 ms after the stamp of a walker at 2 m/s lies 0.1 m on."""
+    tracker = Tracker(TrackConfig(measurement_noise=0.01))
+    for k in range(30):
+        t = DT * k
+        tracker.update(t, np.array([[2.0 * (t + 0.05), 0.0]]), delays=np.array([0.05]))
+    out = tracker.update(3.0, np.array([[6.1, 0.0]]), delays=np.array([0.05]))
+    assert out.positions[0] == pytest.approx([6.0, 0.0], abs=0.01)
+    assert out.velocities[0] == pytest.approx([2.0, 0.0], abs=0.05)
+    with pytest.raises(ValueError, match="delays must be 1 finite times"):
+        tracker.update(3.1, np.array([[6.3, 0.0]]), delays=np.array([np.nan]))
+
+
+def test_a_covariance_long_along_a_wall_leaves_the_velocity_along_it_unknown():
+    """A wall piece whose measured centre slides along the wall (x): that velocity stays too uncertain to move."""
+    along = np.array([[[2.0**2, 0.0], [0.0, 0.05**2]]])
+    tracker = Tracker()
+    for k in range(20):
+        out = tracker.update(DT * k, np.array([[0.1 * k, 3.0]]), along)
+    assert not out.moving[0]
+    assert out.velocity_covariances[0, 0, 0] > 5 * out.velocity_covariances[0, 1, 1]
+    isotropic = Tracker()
+    for k in range(20):
+        plain = isotropic.update(DT * k, np.array([[0.1 * k, 3.0]]))
+    assert plain.moving[0]
+    with pytest.raises(ValueError, match="symmetric and positive definite"):
+        tracker.update(2.5, np.array([[0.0, 3.0]]), np.array([[[1.0, 2.0], [0.0, 1.0]]]))

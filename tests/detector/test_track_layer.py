@@ -1,11 +1,12 @@
-"""People from legs against simulated walkers with known truth: found, one track each, walls left out."""
+"""The track layer against simulated walkers on legs with known truth: found, one track each, walls left out."""
 
+import json
 import math
 
 import numpy as np
 import pytest
 
-from detector.people import PeopleConfig, PeopleTracker
+from detector.track_layer import TrackLayer, TrackLayerConfig
 from mof_env.gait import Gait, GaitConfig
 from tests.scenes import room_walls, scan
 
@@ -18,8 +19,8 @@ VELOCITY = np.array([[1.0, 0.0], [0.0, 0.6], [-1.3, -0.3]])
 DT = 0.1
 
 
-def tracker() -> PeopleTracker:
-    return PeopleTracker(PeopleConfig(), angle_min=-math.pi, angle_increment=INC, n_points=N,
+def tracker() -> TrackLayer:
+    return TrackLayer(TrackLayerConfig(), angle_min=-math.pi, angle_increment=INC, n_points=N,
                          range_min=0.1, range_max=8.0)
 
 
@@ -99,8 +100,8 @@ def test_a_wall_broken_by_dropouts_becomes_static_and_is_not_measured():
     counts = []
     for t, truth, sensor, ranges in walk(people=np.zeros((0, 2)), velocity=np.zeros((0, 2)), steps=60, drop=0.5):
         counts.append(len(people.measure(t, ranges, sensor).positions))
-    assert counts[0] > 10  # at first the wall's pieces look like objects
-    assert np.mean(counts[-20:]) <= 1.0  # a piece now and then where few beams reach (far corners)
+    assert counts[0] >= 3  # at first the pieces of walls between dropouts look like objects
+    assert np.mean(counts[-20:]) <= 0.2
 
 
 def test_bad_input():
@@ -110,8 +111,8 @@ def test_bad_input():
     people.add_scan(0.0, np.full(N, np.inf))
     with pytest.raises(ValueError, match="not after"):
         people.add_scan(0.0, np.full(N, np.inf))
-    with pytest.raises(ValueError, match="people.leg_width"):
-        PeopleConfig(leg_width=2.0)
+    with pytest.raises(ValueError, match="track_layer.leg_width"):
+        TrackLayerConfig(leg_width=2.0)
 
 
 def test_without_a_pose_nothing_is_left_out_as_static():
@@ -125,3 +126,61 @@ def test_without_a_pose_nothing_is_left_out_as_static():
     for k in range(40):
         measured = with_pose.measure(DT * k, scan(ANGLES, (0.0, 0.0, 0.0), legs, WALLS, 8.0), (0.0, 0.0, 0.0))
     assert (measured.legs == 2).sum() == 0  # in a world frame, standing still for 4 s is static
+
+
+def test_a_wall_seen_obliquely_by_a_coarse_lidar_stays_one_segment():
+    """A 1-degree lidar 3 m from a wall spaces its returns 0.14-0.27 m apart 50-62 degrees off its normal:
+    one segment (too wide for an object), not leg-sized pieces that slide along the wall as the sensor moves."""
+    n = 360
+    layer = TrackLayer(TrackLayerConfig(), angle_min=-math.pi, angle_increment=2 * math.pi / n, n_points=n,
+                       range_max=8.0)
+    angles = -math.pi + 2 * math.pi / n * np.arange(n)
+    wall = [(np.array([-8.0, 3.0]), np.array([8.0, 3.0]))]
+    ranges = scan(angles, (0.0, 0.0, 0.0), [], wall, 8.0)
+    oblique = (angles > math.radians(140)) & (angles < math.radians(152))
+    seen = np.where(oblique, ranges, np.inf)
+    assert len(layer.measure(0.0, seen, (0.0, 0.0, 0.0))) == 0  # wider than max_width: structure
+
+    def pieces(grazing_angle: float) -> int:
+        config = TrackLayerConfig(grazing_angle=grazing_angle, max_width=100.0, min_beams=1, static=None)
+        return len(TrackLayer(config, angle_min=-math.pi, angle_increment=2 * math.pi / n, n_points=n,
+                              range_max=8.0).measure(0.0, seen, (0.0, 0.0, 0.0)))
+
+    assert pieces(TrackLayerConfig().grazing_angle) == 1
+    assert pieces(math.pi / 2) >= 5  # a fixed threshold breaks it up
+
+
+def test_a_bank_with_the_track_layer_reports_moving_tracks_with_ids_covariances_and_frames():
+    from detector import Bank, BankConfig
+
+    config = BankConfig.lidar(track_layer={})
+    assert config.track_layer == TrackLayerConfig() and BankConfig.lidar().track_layer is None
+    assert BankConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match="unknown TrackLayerConfig field"):
+        BankConfig.lidar(track_layer={"legs": True})
+    with pytest.raises(TypeError, match="track_layer must be a TrackLayerConfig"):
+        BankConfig(track_layer=3)
+    bank = Bank(config, angle_min=-math.pi, angle_increment=INC, n_points=N, range_min=0.1, range_max=8.0,
+                sensor_frame="laser")
+    ids, errors = [set() for _ in START], []
+    for k, (t, truth, sensor, ranges) in enumerate(walk(steps=60, sensor_at=lambda t: (-2.0 + 0.5 * t, -0.5, 0.1 * t))):
+        out = bank.add_scan(t, ranges, poses={"base_link": (0.1, 0.0, 0.0), "odom": sensor, "map": sensor})
+        assert out.track_ids is not None and out.position_covariances.shape == (len(out), 2, 2)
+        if k < 20 or not len(out):
+            continue
+        world = out.frame("map")
+        for i, p in enumerate(truth):
+            d = np.hypot(*(world.positions - p).T)
+            if d.min() < 0.5:
+                ids[i].add(int(out.track_ids[d.argmin()]))
+                errors.append(np.hypot(*(world.velocities[d.argmin()] - VELOCITY[i])))
+        # the sensor frame is the map frame seen from the sensor's pose
+        x, y, yaw = sensor
+        c, s = math.cos(yaw), math.sin(yaw)
+        local = (world.positions - (x, y)) @ np.array([[c, -s], [s, c]])
+        np.testing.assert_allclose(out.positions, local, atol=1e-9)
+        np.testing.assert_allclose(out.frame("base_link").positions, out.positions + (0.1, 0.0), atol=1e-9)
+    assert all(1 <= len(s) <= 2 for s in ids) and np.median(errors) < 0.25
+    record = json.loads(out.to_json())["objects"][0]
+    assert record["track_id"] >= 0 and len(record["position_covariance"]) == 2
+    assert np.all(np.linalg.eigvalsh(out.velocity_covariances) > 0)
