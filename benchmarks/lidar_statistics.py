@@ -1,8 +1,12 @@
-"""What real lidars return: invalid beams by encoding, quantisation, isolated returns, mixed pixels, returns per leg.
+"""What real lidars return, beside the simulated ones: invalid beams by encoding, quantisation, isolated returns,
+mixed pixels, returns per leg.
 
 Reads the shared real recordings (and any other ROS recording given) and
-prints one table row per LaserScan topic. These are the figures a realistic
-simulated lidar has to reproduce:
+prints one table row per LaserScan topic, then the same statistics of the
+simulator's lidar (the URG-04LX preset of those recordings, realistic and
+clean) standing still in a room while persons walk past it
+(:func:`simulated_scans`). These are the figures a realistic simulated
+lidar has to reproduce:
 
 - ``valid``: share of beams with a range in [range_min, range_max];
 - ``nan`` / ``inf`` / ``below min``: how the others are encoded (Hokuyo
@@ -24,11 +28,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from detector.bag import read_messages
+from mof_env.behaviours import RandomWaypoints
+from mof_env.lidar import Lidar, LidarConfig
+from mof_env.maps import StaticMap
+from mof_env.obstacles import ObstacleSpec, Obstacles
+from mof_env.robot import RobotConfig
+from mof_env.world import World
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real_scans"
 DEFAULT_RECORDINGS = (
@@ -97,13 +108,60 @@ def topic_rows(path: Path) -> list[dict[str, object]]:
     for topic, msgs in by_topic.items():
         first = msgs[0]
         ranges = np.array([m.ranges for m in msgs], dtype=float)
-        row: dict[str, object] = {"recording": path.name, "topic": topic, "beams": ranges.shape[1], "scans": len(msgs)}
-        row.update(scan_statistics(ranges, first.range_min, first.range_max))
-        legs = leg_returns(ranges, first.range_min, first.range_max, first.angle_increment)
-        row["leg_runs"] = int(legs.size)
-        row["leg_beams"] = np.percentile(legs, [25, 50, 75]).tolist() if legs.size else []
-        rows.append(row)
+        rows.append(_row(path.name, topic, ranges, first.range_min, first.range_max, first.angle_increment))
     return rows
+
+
+SIM_ROOM = (-1.0, -3.5, 6.0, 3.5)
+"""The simulated room (xmin, ymin, xmax, ymax), m: the lidar at the origin faces +x, 5-6 m from the far wall."""
+SIM_WALK_REGION = (1.0, -3.0, 5.0, 3.0)
+SIM_PHYSICS_DT = 0.02
+
+
+def simulated_scans(
+    config: LidarConfig, n_persons: int = 4, seconds: float = 30.0, seed: int = 0
+) -> np.ndarray:
+    """Ranges (S, N) of a lidar standing still at the origin while ``n_persons`` walk between random points ahead."""
+    rng = np.random.default_rng(seed)
+    room = StaticMap.rectangle(*SIM_ROOM, name="statistics_room")
+    starts = np.column_stack((rng.uniform(1.5, 4.5, n_persons), np.linspace(-2.5, 2.5, n_persons)))
+    specs = [
+        ObstacleSpec(RandomWaypoints(SIM_WALK_REGION, speed=(0.5, 1.5), pause=(0.0, 1.0), start=tuple(p)), shape="person")
+        for p in starts.tolist()
+    ]
+    obstacles = Obstacles(specs, None, rng, seconds + 1.0, room, SIM_PHYSICS_DT, 0.3)
+    robot = RobotConfig()
+    world = World(room, robot, (-0.5, 0.0, 0.0), obstacles, SIM_PHYSICS_DT)
+    lidar = Lidar(config, room)
+    scans, count = [], 0
+    while world.time < seconds:
+        world.step(np.zeros(2))
+        while count / config.rate <= world.time + 1e-9:
+            stamp = count / config.rate
+            count += 1
+            scans.append(lidar.scan(stamp, (0.0, 0.0, 0.0), world.shapes_at(stamp), rng).ranges)
+    return np.array(scans)
+
+
+def simulated_rows(n_persons: int = 4, seconds: float = 30.0) -> list[dict[str, object]]:
+    """The statistics of the simulator's URG-04LX preset, realistic and clean, in :data:`SIM_ROOM`."""
+    realistic = LidarConfig.urg_04lx()
+    rows = []
+    for name, config in (("realistic", realistic), ("clean", replace(realistic, model="clean"))):
+        ranges = simulated_scans(config, n_persons, seconds)
+        rows.append(_row(f"simulated, {n_persons} persons", f"urg_04lx {name}", ranges, config.range_min,
+                         config.range_max, config.angle_increment))
+    return rows
+
+
+def _row(recording: str, topic: str, ranges: np.ndarray, range_min: float, range_max: float,
+         increment: float) -> dict[str, object]:
+    row: dict[str, object] = {"recording": recording, "topic": topic, "beams": ranges.shape[1], "scans": len(ranges)}
+    row.update(scan_statistics(ranges, range_min, range_max))
+    legs = leg_returns(ranges, range_min, range_max, increment)
+    row["leg_runs"] = int(legs.size)
+    row["leg_beams"] = np.percentile(legs, [25, 50, 75]).tolist() if legs.size else []
+    return row
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,12 +175,12 @@ def main(argv: list[str] | None = None) -> int:
     print("| recording | topic | beams | valid | nan | inf | below min | quantum mm | isolated | mixed/jump | "
           "leg runs | leg beams (25/50/75 %) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for path in args.recordings:
-        for row in topic_rows(path):
-            legs = "/".join(f"{v:g}" for v in row["leg_beams"]) or "-"
-            print(f"| {row['recording']} | {row['topic']} | {row['beams']} | {row['valid']:.3f} | {row['nan']:.3f} | "
-                  f"{row['inf']:.3f} | {row['below_min']:.3f} | {row['quantum_mm']:.1f} | {row['isolated']:.3f} | "
-                  f"{row['mixed_per_jump']:.3f} | {row['leg_runs']} | {legs} |")
+    rows = [row for path in args.recordings for row in topic_rows(path)] + simulated_rows()
+    for row in rows:
+        legs = "/".join(f"{v:g}" for v in row["leg_beams"]) or "-"
+        print(f"| {row['recording']} | {row['topic']} | {row['beams']} | {row['valid']:.3f} | {row['nan']:.3f} | "
+              f"{row['inf']:.3f} | {row['below_min']:.3f} | {row['quantum_mm']:.1f} | {row['isolated']:.3f} | "
+              f"{row['mixed_per_jump']:.3f} | {row['leg_runs']} | {legs} |")
     return 0
 
 

@@ -99,8 +99,9 @@ class LidarFaults:
     """A glossy surface's mirror part returns ``cos(incidence) ** glossy_exponent`` of its light."""
     edge_jump: float = 0.3
     """A range step larger than this between neighbouring beams is an edge."""
-    mixed_probability: float = 0.3
-    """Chance that the farther beam at an edge reports a mixed range."""
+    mixed_probability: float = 0.1
+    """Chance that the farther beam at an edge reports a mixed range (0.1: the shared recordings' share of mixed
+    returns at range jumps, 0.5-4.5 %, in the simulator's scenes)."""
     resolution: float = 0.001
     """Ranges are multiples of this."""
     no_return: NoReturn = "inf"
