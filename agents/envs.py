@@ -9,6 +9,7 @@ import gymnasium as gym
 
 from agents.catalogue import PERCEPTIONS, Perception
 from mof_env.observations import ObservationConfig
+from mof_env.vector_env import MovingObstaclesVectorEnv
 from detector.validation import check_choice, merged
 
 OBSERVATION_OF: dict[Perception, str] = {"detector": "detected", "oracle": "oracle"}
@@ -81,5 +82,15 @@ def make_env(env_id: str, perception: Perception, env_config: Mapping[str, Any] 
     return gym.make(qualified_id(env_id), **env_kwargs(perception, env_config))
 
 
+def make_batch(
+    env_id: str, perception: Perception, num_envs: int, env_config: Mapping[str, Any] | None = None
+) -> MovingObstaclesVectorEnv:
+    """``num_envs`` worlds of ``env_id`` stepped as one batch (:mod:`mof_env.vector_env`), as :func:`make_env`
+    makes one; the compact ``info`` unless ``env_config`` asks for the full one."""
+    kwargs = env_kwargs(perception, env_config)
+    return gym.make_vec(qualified_id(env_id), num_envs=num_envs, vectorization_mode="vector_entry_point",
+                        **kwargs).unwrapped
+
+
 __all__ = ["OBJECT_PARTS", "OBSERVATION_OF", "PERCEPTIONS", "Perception", "check_env_id", "check_full_info", "env_kwargs",
-           "make_env", "observation_through", "qualified_id"]
+           "make_batch", "make_env", "observation_through", "qualified_id"]

@@ -30,16 +30,15 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import gymnasium as gym
 
-from agents.envs import OBJECT_PARTS, check_env_id, env_kwargs, make_env, qualified_id
+from agents.envs import OBJECT_PARTS, check_env_id, make_batch, make_env, qualified_id
 from agents.policies.residual import ResidualFlowField
 from agents.seeds import TRAIN_START, validation_seeds
 from agents.training.config import ALGORITHMS, SEED_STRIDE, TrainConfig
+from mof_env.vector_env import MovingObstaclesVectorEnv
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.vec_env import VecEnv
-
-    from mof_env.vector_env import MovingObstaclesVectorEnv
 
 SET_BY_THE_RUN = ("policy", "env", "seed", "tensorboard_log", "verbose", "device", "_init_setup_model")
 """Constructor keywords of an algorithm that the run sets itself (not ``hyperparams``)."""
@@ -104,9 +103,7 @@ def batched(config: TrainConfig) -> bool:
 
 def _train_batch(config: TrainConfig, num_envs: int) -> MovingObstaclesVectorEnv:
     """``num_envs`` training worlds in one batch, with the compact ``info`` unless ``env_config`` says otherwise."""
-    kwargs = env_kwargs(config.perception, {"info": "compact"} | dict(config.env_config))
-    return gym.make_vec(qualified_id(config.env_id), num_envs=num_envs, vectorization_mode="vector_entry_point",
-                        **kwargs).unwrapped
+    return make_batch(config.env_id, config.perception, num_envs, {"info": "compact"} | dict(config.env_config))
 
 
 def make_vec_env(config: TrainConfig) -> VecEnv:

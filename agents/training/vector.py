@@ -99,27 +99,37 @@ def _unbatched(info: dict[str, Any], i: int) -> dict[str, Any]:
 
 
 def _worker(connection: Connection, make: Callable[[], MovingObstaclesVectorEnv]) -> None:
-    """A worker process: builds its batch, then answers the parent's commands until ``close``."""
+    """A worker process: builds its batch, then answers the parent's commands until ``close``.
+
+    Each answer is ``(True, result)``, or ``(False, error)`` for a command that
+    raised: the parent raises it again, the worker keeps serving.
+    """
     envs = BatchVecEnv(make())
     try:
         while True:
             command, payload = connection.recv()
-            if command == "step":
-                envs.step_async(payload)
-                connection.send(envs.step_wait())
-            elif command == "reset":
-                envs._seeds = payload
-                connection.send(envs.reset())
-            elif command == "call":
-                name, args, kwargs = payload
-                connection.send(getattr(envs, name)(*args, **kwargs))
-            elif command == "close":
+            if command == "close":
                 break
+            try:
+                connection.send((True, _serve(envs, command, payload)))
+            except Exception as error:  # sent back to the parent, which raises it
+                connection.send((False, error))
     except KeyboardInterrupt:
         pass
     finally:
         envs.close()
         connection.close()
+
+
+def _serve(envs: BatchVecEnv, command: str, payload: Any) -> Any:
+    if command == "step":
+        envs.step_async(payload)
+        return envs.step_wait()
+    if command == "reset":
+        envs._seeds = payload
+        return envs.reset()
+    name, args, kwargs = payload
+    return getattr(envs, name)(*args, **kwargs)
 
 
 class WorkerBatches(VecEnv):
@@ -152,7 +162,15 @@ class WorkerBatches(VecEnv):
 
     def _call(self, worker: int, name: str, *args: Any, **kwargs: Any) -> Any:
         self._connections[worker].send(("call", (name, args, kwargs)))
-        return self._connections[worker].recv()
+        return self._receive([worker])[0]
+
+    def _receive(self, workers: Sequence[int]) -> list[Any]:
+        """The answers of ``workers`` (all read), raising the first error among them."""
+        answers = [self._connections[k].recv() for k in workers]
+        for ok, value in answers:
+            if not ok:
+                raise value
+        return [value for _, value in answers]
 
     def _slices(self) -> list[slice]:
         return [slice(a, b) for a, b in zip(self.starts[:-1], self.starts[1:])]
@@ -162,17 +180,23 @@ class WorkerBatches(VecEnv):
             raise ValueError(f"the environments take no reset options, got {self._options}")
         for connection, part in zip(self._connections, self._slices()):
             connection.send(("reset", self._seeds[part]))
-        obs = _stacked([connection.recv() for connection in self._connections])
+        obs = _stacked(self._receive(range(len(self._connections))))
         self._reset_seeds()
         self._reset_options()
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        if actions.ndim == 0 or actions.shape[0] != self.num_envs:
+            raise ValueError(f"actions must hold one row per world ({self.num_envs}), got shape {actions.shape}")
+        if np.issubdtype(actions.dtype, np.floating) and not np.isfinite(actions).all():
+            rows = np.flatnonzero(~np.isfinite(actions.reshape(self.num_envs, -1)).all(axis=1)).tolist()
+            raise ValueError(f"actions must be finite; worlds {rows} have NaN or inf")
         for connection, part in zip(self._connections, self._slices()):
             connection.send(("step", actions[part]))
 
     def step_wait(self) -> VecEnvStepReturn:
-        results = [connection.recv() for connection in self._connections]
+        results = self._receive(range(len(self._connections)))
         obs = _stacked([r[0] for r in results])
         infos = [info for r in results for info in r[3]]
         return obs, np.concatenate([r[1] for r in results]), np.concatenate([r[2] for r in results]), infos

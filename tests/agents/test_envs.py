@@ -6,7 +6,9 @@ import json
 
 import pytest
 
-from agents.envs import env_kwargs, make_env, observation_through
+import numpy as np
+
+from agents.envs import env_kwargs, make_batch, make_env, observation_through
 from agents.policies.learned import SHIPPED_MODELS
 from agents.policies.registry import policy_env_config
 
@@ -28,6 +30,18 @@ def test_the_oracle_runs_without_the_detector_and_keeps_other_settings():
                       "detector": {"enabled": False}}
     env = make_env("mof_env/Crossing-v0", "oracle", {"observation": {"type": "dict", "dict_keys": ["detected", "lidar"]}})
     assert sorted(env.observation_space.spaces) == ["goal", "lidar", "oracle", "velocity"]
+
+
+def test_a_batch_of_worlds_is_made_as_single_envs_are():
+    batch = make_batch("mof_env/Crossing-v0", "oracle", 2, {"time_limit": 5.0})
+    single = make_env("mof_env/Crossing-v0", "oracle", {"time_limit": 5.0})
+    assert batch.single_observation_space == single.observation_space and batch.num_envs == 2
+    assert batch.config.detector.enabled is False and batch.config.info == "compact"
+    obs, _ = batch.reset(seed=3)
+    assert np.array_equal(obs[1], single.reset(seed=4)[0])
+    assert make_batch("mof_env/Crossing-v0", "oracle", 1, {"info": "full"}).config.info == "full"
+    with pytest.raises(ValueError, match="num_envs"):
+        make_batch("mof_env/Crossing-v0", "oracle", 0)
 
 
 def test_a_learned_agent_brings_the_observation_it_was_trained_on(tmp_path):

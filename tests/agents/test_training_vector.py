@@ -72,6 +72,15 @@ def test_workers_play_the_same_episodes_as_one_batch():
         assert spread.get_attr("np_random", [4])[0].bit_generator.state == one.get_attr("np_random", [4])[0].bit_generator.state
         assert spread.env_method("close", indices=[1, 3]) == [None, None]
         assert spread.env_is_wrapped(DummyVecEnv) == [False] * 5
+        with pytest.raises(ValueError, match=r"one row per world \(5\), got shape \(3, 2\)"):
+            spread.step(np.zeros((3, 2), dtype=np.float32))
+        bad = np.zeros((5, 2), dtype=np.float32)
+        bad[4, 0] = np.nan
+        with pytest.raises(ValueError, match=r"actions must be finite; worlds \[4\]"):
+            spread.step(bad)
+        with pytest.raises(ValueError, match=r"a continuous action must have 2 values"):  # raised in a worker, here again
+            spread.env_method("_command", 7, indices=[4])
+        assert spread.step(np.zeros((5, 2), dtype=np.float32))[0].shape == (5, 52)  # the workers go on
     finally:
         spread.close()
         one.close()
