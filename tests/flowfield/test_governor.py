@@ -11,8 +11,8 @@ from flowfield import (
     ControllerConfig, FlowFieldConfig, FlowFieldPlanner, HolonomicController, StaticMap, UnicycleController,
 )
 from flowfield.governor import (
-    STEP_ASIDE_TIME, Obstacles, choose, first_contact, holonomic_candidates, holonomic_paths, sample_times, unicycle_candidates,
-    unicycle_paths,
+    STEP_ASIDE_TIME, Obstacles, choose, first_contact, holonomic_candidates, holonomic_paths, sample_times,
+    unicycle_candidates, unicycle_paths,
 )
 
 
