@@ -20,6 +20,7 @@ from agents.policies.interface import Policy, check_continuous, robot_state
 from agents.scene import scene_of
 from mof_env import Collision, RobotConfig
 from mof_env.scenarios import Layout
+from mof_env.social import SocialCrowdSpec
 
 DISCOMFORT_DISTANCE = 0.2
 """Edge-to-edge gap (m) to a moving obstacle below which a step counts as discomfort (CrowdNav's 0.2 m)."""
@@ -114,10 +115,15 @@ def reacts_to_robot(layout: Layout, index: int) -> bool:
 
     Obstacles are numbered as in ``info["truth"]``: the scripted ones first
     (blind: their legs are fixed at reset), then the crowd, whose members
-    see the robot unless the crowd is ``blind_to_robot``.
+    see the robot unless the crowd is ``blind_to_robot``; in a
+    :class:`mof_env.social.SocialCrowdSpec` only its attentive members do.
     """
     crowd = layout.crowd
-    return crowd is not None and index >= len(layout.obstacles) and not crowd.blind_to_robot
+    if crowd is None or index < len(layout.obstacles):
+        return False
+    if isinstance(crowd, SocialCrowdSpec):
+        return crowd.reacts(index - len(layout.obstacles))
+    return not crowd.blind_to_robot
 
 
 def classify(outcome: str, collision: Collision | None, speed: float, stuck: bool) -> str:

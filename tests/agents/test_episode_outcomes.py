@@ -15,6 +15,7 @@ from agents.episodes import (HIT_SPEED, STUCK_DISTANCE, classify, is_stuck, mean
 from agents.policies.interface import Policy, holonomic_action, robot_state, velocity_action
 from agents.policies.registry import make_policy
 from mof_env import Collision
+from mof_env.office import OfficePeople, OfficePeopleParams
 
 EMPTY_ROOM = {"scenario_params": {"n_obstacles": 0, "start": (-3.0, 0.5), "goal": (3.0, -0.5)}}
 ONE_LANE = {"scenario_params": {"n_lanes": 1, "per_lane": 1, "speed": 1.0, "box_fraction": 0.0}}
@@ -128,6 +129,13 @@ def test_crowd_members_react_to_the_robot_only_when_not_blind():
     env.reset(seed=0)
     assert not reacts_to_robot(env.unwrapped.layout, 0)
     env.close()
+
+
+def test_in_the_reacting_office_only_attentive_people_react_to_the_robot():
+    layout = OfficePeople().layout(OfficePeopleParams(n_walkers=6, n_groups=0, inattentive_share=0.5),
+                                   np.random.default_rng(4), 0.25, 61.0)
+    reacting = [reacts_to_robot(layout, i) for i in range(len(layout.crowd))]
+    assert reacting == list(layout.crowd.attentive) and sum(reacting) == 3
 
 
 # ------------------------------------------------------------------ classification
