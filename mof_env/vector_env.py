@@ -46,7 +46,8 @@ class MovingObstaclesVectorEnv(VectorEnv):
         if render_mode is not None:
             check_choice("render_mode", render_mode, self.metadata["render_modes"])
         config.setdefault("info", "compact")
-        config.pop("max_episode_steps", None)  # the worlds end their episodes themselves (time_limit)
+        if "max_episode_steps" in config:
+            raise ValueError("the worlds end their episodes themselves: set time_limit (s), not max_episode_steps")
         self.envs = [MovingObstaclesEnv(render_mode=render_mode, **config) for _ in range(num_envs)]
         first = self.envs[0]
         self.num_envs = num_envs

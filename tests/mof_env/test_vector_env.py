@@ -58,6 +58,23 @@ def test_every_id_makes_a_vector_env_through_its_vector_entry_point(env_id):
         envs.close()
 
 
+def test_the_vector_api_contract():
+    envs = _vector("mof_env/Crossing-v0", 3)
+    single = gym.make("mof_env/Crossing-v0")
+    assert envs.num_envs == 3 and envs.spec.id == "mof_env/Crossing-v0"
+    assert envs.single_observation_space == single.observation_space
+    assert envs.single_action_space == single.action_space
+    assert envs.observation_space == gym.vector.utils.batch_space(single.observation_space, 3)
+    assert envs.action_space == gym.vector.utils.batch_space(single.action_space, 3)
+    obs, _ = envs.reset(seed=1)
+    kept = obs.copy()
+    obs[:] = 0.0  # the caller's arrays are its own
+    again, *_ = envs.step(np.zeros((3, 2), dtype=np.float32))
+    assert not np.array_equal(again, obs) and np.array_equal(envs.reset(seed=1)[0], kept)
+    envs.close()
+    envs.close()  # closing twice is harmless
+
+
 @pytest.mark.parametrize("env_id", ["mof_env/Crossing-v0", "mof_env/Navigation-v0", "mof_env/CrowdNavCircle-v0"])
 def test_same_episodes_as_single_envs_bit_for_bit(env_id):
     assert _same_run(env_id, 4, 45, **SHORT) > 0  # worlds ended and reset along the way
@@ -145,6 +162,11 @@ def test_bad_reset_options_are_rejected():
         envs.reset(options={"reset_mask": [True, False]})
     with pytest.raises(ValueError, match="at least one world"):
         envs.reset(options={"reset_mask": np.zeros(2, dtype=bool)})
+
+
+def test_max_episode_steps_is_refused_for_time_limit():
+    with pytest.raises(ValueError, match="set time_limit"):
+        _vector("mof_env/Crossing-v0", 2, max_episode_steps=10)
 
 
 @pytest.mark.parametrize("n", [0, -2])
