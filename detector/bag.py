@@ -28,6 +28,8 @@ LASERSCAN = "sensor_msgs/msg/LaserScan"
 POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
 SENSOR_TYPES = (LASERSCAN, POINTCLOUD2)
 TFMESSAGE = "tf2_msgs/msg/TFMessage"
+TF_TYPES = (TFMESSAGE, "tf/msg/tfMessage")
+"""Message types of transforms: tf2's, and the older ROS 1 ``tf/tfMessage`` of the same layout."""
 STATIC_TF_SUFFIX = "tf_static"
 """A TFMessage topic whose name ends in this (``/tf_static``) holds static transforms, valid for all time."""
 ROS1_SUFFIX = ".bag"
@@ -57,8 +59,8 @@ class BagTopic:
 
     @property
     def is_tf(self) -> bool:
-        """Whether this topic holds transforms (``tf2_msgs/TFMessage``, as ``/tf`` and ``/tf_static``)."""
-        return self.msgtype == TFMESSAGE
+        """Whether this topic holds transforms (``tf2_msgs/TFMessage`` or ``tf/tfMessage``, as ``/tf``)."""
+        return self.msgtype in TF_TYPES
 
     @property
     def is_static_tf(self) -> bool:
@@ -231,7 +233,7 @@ class BagReader:
 
     @property
     def tf_topics(self) -> list[BagTopic]:
-        """The ``tf2_msgs/TFMessage`` topics (``/tf``, ``/tf_static``), sorted by name."""
+        """The topics of transforms (``/tf``, ``/tf_static``; see ``TF_TYPES``), sorted by name."""
         return [t for t in self.topics if t.is_tf]
 
     def tf_messages(self, *, on_bad: Callable[[BadMessage], None] | None = None) -> Iterator[tuple[BagTopic, Any]]:
@@ -672,6 +674,7 @@ __all__ = [
     "SensorMessage",
     "STATIC_TF_SUFFIX",
     "TFMESSAGE",
+    "TF_TYPES",
     "list_topics",
     "read_messages",
 ]

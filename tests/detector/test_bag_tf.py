@@ -255,3 +255,19 @@ def test_a_recording_without_tf_gives_an_empty_tree() -> None:
         reading = read_tf(bag)
         assert bag.tf_topics == []
     assert (reading.topics, reading.transforms, reading.tree.frames) == ((), 0, [])
+
+
+def test_the_older_ros1_tf_message_type_is_read_as_well(tmp_path: Path) -> None:
+    store = get_typestore(Stores.ROS1_NOETIC)
+    store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf/msg/tfMessage"))
+    scans = real_scans(2)
+    start = scans[0].stamp
+    message = _tfmessage([("odom", "base_link", start, (1.0, 2.0, 0.3))], True)  # the same bytes as tf/tfMessage
+    path = tmp_path / "old_tf.bag"
+    with Ros1Writer(path) as writer:
+        connection = writer.add_connection("/tf", "tf/msg/tfMessage", typestore=store)
+        writer.write(connection, round(start * 1e9), ROS1_STORE.serialize_ros1(message, TFMESSAGE))
+    with BagReader(path) as bag:
+        assert [(t.name, t.msgtype) for t in bag.tf_topics] == [("/tf", "tf/msg/tfMessage")]
+        tree = read_tf(bag).tree
+    assert same_pose(tree.lookup("odom", "base_link", start), (1.0, 2.0, 0.3))
