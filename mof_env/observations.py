@@ -117,8 +117,10 @@ class ObservationBuilder:
         return out
 
     def ranges(self, scan_ranges: np.ndarray) -> np.ndarray:
-        """Downsampled ranges, no return as ``range_max``."""
+        """Downsampled ranges, no return as ``range_max``, whichever way the lidar encodes it (inf, NaN, 0 or past
+        ``range_max``)."""
         r = np.minimum(scan_ranges, self.range_max)
+        r[~(r > 0.0)] = self.range_max  # NaN and 0: no return
         return r.reshape(self.n_ranges, self.config.lidar_downsample).min(axis=1).astype(np.float32)
 
     def build(self, parts: dict[str, np.ndarray], goal: np.ndarray, velocity: np.ndarray) -> Any:

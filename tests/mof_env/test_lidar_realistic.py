@@ -134,6 +134,17 @@ def test_the_detector_takes_every_encoding_as_no_return(code):
     assert sum(found) > 10  # and the disc crossing 2 m ahead was still detected
 
 
+@pytest.mark.parametrize("code", ["nan", "zero", "max", "inf"])
+def test_the_lidar_observation_takes_every_encoding_as_no_return(code):
+    room = {"n_obstacles": 0, "start": (0.0, 0.0), "goal": (2.0, 1.0), "width": 30.0, "height": 30.0}
+    env = gym.make("mof_env/Navigation-v0", scenario_params=room, observation={"type": "lidar", "lidar_downsample": 1},
+                   lidar={"faults": {"no_return": code}})
+    obs, info = env.reset(seed=0)
+    ranges = info["scan"].ranges
+    assert not ((ranges >= 0.15) & (ranges <= 8.0)).any()  # walls 15 m away: no beam returns
+    np.testing.assert_array_equal(obs[:360], np.full(360, 8.0, dtype=np.float32))
+
+
 def test_a_rotating_realistic_lidar_is_the_same_episode_for_the_same_seed():
     def scans():
         env = gym.make("mof_env/Office-v0", lidar={"rotating": True}, terminate_on_collision=False)
