@@ -47,6 +47,11 @@ def test_scenario_defaults_apply_under_user_overrides():
         ({"detector": {"fusion_dt": -0.1}}, "detector.fusion_dt"),
         ({"detector": {"cloud_surface_depth": -0.1}}, "detector.cloud_surface_depth"),
         ({"detector": {"cloud_surface_depth": 0.0}}, "cloud_surface_growth needs a positive cloud_surface_depth"),
+        ({"lidar": {"model": "real"}}, r"lidar.model must be one of \['clean', 'realistic'\], got 'real'"),
+        ({"lidar": {"surfaces": {"persons": "denim"}}}, r"surfaces.persons must be one of \[.*'trousers'"),
+        ({"lidar": {"faults": {"resolution": -0.001}}}, "faults.resolution"),
+        ({"lidar": {"faults": {"no_return": "none"}}}, r"faults.no_return must be one of \['inf', 'nan', 'zero', 'max'\]"),
+        ({"scenario_params": {"walkers": "robots"}}, r"scenario_params.walkers must be one of \['persons', 'discs'\]"),
     ],
 )
 def test_bad_configs_raise_naming_the_field(config, message):
@@ -93,6 +98,19 @@ def test_config_round_trips_through_a_dict():
     c = EnvConfig.from_dict({"lidar": {"n_beams": 90}, "reward": {"success": 3.0}})
     again = EnvConfig.from_dict(c.to_dict())
     assert again == c and again.substeps == 2 and again.max_steps == math.ceil(30.0 / 0.1)
+    realistic = EnvConfig.from_dict(
+        {"lidar": {"model": "realistic", "faults": {"no_return": "nan"}, "surfaces": {"persons": "dark_fabric"}}}
+    )
+    assert realistic.lidar.faults.no_return == "nan" and realistic.lidar.surfaces.persons == "dark_fabric"
+    assert EnvConfig.from_dict(realistic.to_dict()) == realistic
+
+
+def test_the_general_scenarios_default_to_the_realistic_lidar_and_the_paper_cases_to_the_clean_one():
+    for env_id, model in (("mof_env/Office-v0", "realistic"), ("mof_env/Crossing-v0", "realistic"),
+                          ("mof_env/Navigation-v0", "realistic"), ("mof_env/PaperToward-v0", "clean"),
+                          ("mof_env/CrowdNavCircle-v0", "clean")):
+        assert gym.make(env_id).unwrapped.config.lidar.model == model
+    assert gym.make("mof_env/Office-v0", lidar={"model": "clean"}).unwrapped.config.lidar.model == "clean"
 
 
 def test_scenarios_listed_match_the_registry():
