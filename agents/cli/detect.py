@@ -131,6 +131,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument(
+        "--tf-frame", dest="tf_frames", action="append", type=parse_tf_frame, default=[],
+        metavar="FRAME=NAME",
+        help=(
+            "the tf tree's name NAME for FRAME (base_link, odom or map; repeatable), such as "
+            "base_link=base_footprint; the objects' frames keep their names (default: the same names)"
+        ),
+    )
+    parser.add_argument(
         "--tf-max-gap", type=float, default=DEFAULT_TF_MAX_GAP, metavar="SECONDS",
         help=(
             "longest time between two transforms of a tf edge that a pose is interpolated across; a "
@@ -185,7 +193,7 @@ def _run(args: argparse.Namespace) -> int:
         configs = load_configs(args.config)
         projection = load_projection(args.cloud_projection)
         mounts = _mount_table(args.mounts)
-        pose_options = PoseOptions(args.scan_matching, args.tf_max_gap)
+        pose_options = PoseOptions(args.scan_matching, args.tf_max_gap, _tf_frame_table(args.tf_frames))
         _check_outputs(args)
     except (ValueError, TypeError, OSError, ImportError) as err:  # config fields of the wrong type raise TypeError
         return _fail(err)
@@ -265,6 +273,27 @@ def parse_mount(text: str) -> tuple[str, Pose2D]:
             f"--mount expects TOPIC=x,y,yaw with three finite numbers (m, m, rad), got {text!r}"
         )
     return topic, (pose[0], pose[1], pose[2])
+
+
+def parse_tf_frame(text: str) -> tuple[str, str]:
+    """Parse ``FRAME=NAME`` (FRAME one of base_link, odom, map; NAME a tf frame)."""
+    frame, sep, name = text.partition("=")
+    name = name.strip().lstrip("/")
+    if not sep or frame not in WORLD_AND_BASE_FRAMES or not name or any(c.isspace() for c in name):
+        raise argparse.ArgumentTypeError(
+            f"--tf-frame expects FRAME=NAME with FRAME one of {list(WORLD_AND_BASE_FRAMES)} and NAME a tf "
+            f"frame's name, got {text!r}"
+        )
+    return frame, name
+
+
+def _tf_frame_table(pairs: Sequence[tuple[str, str]]) -> dict[str, str]:
+    table: dict[str, str] = {}
+    for frame, name in pairs:
+        if table.get(frame, name) != name:
+            raise ValueError(f"--tf-frame given twice for {frame!r} with different names")
+        table[frame] = name
+    return table
 
 
 def _mount_table(mounts: Sequence[tuple[str, Pose2D]]) -> dict[str, Pose2D]:
@@ -371,16 +400,26 @@ def _choose(reader: BagReader, topics: Sequence[str], mounts: Mapping[str, Pose2
 
 @dataclass(frozen=True)
 class PoseOptions:
-    """Where sensor poses may come from: scan matching where the tf tree has no odom, and tf's longest gap (s)."""
+    """Where sensor poses may come from: scan matching where the tf tree has no odom, tf's longest gap (s),
+    and the tf tree's names of the frames."""
 
     scan_matching: bool = True
     tf_max_gap: float = DEFAULT_TF_MAX_GAP
+    tf_frames: Mapping[str, str] = field(default_factory=dict)
+    """The tf tree's names of base_link, odom and map, where they differ (``--tf-frame``)."""
 
     def __post_init__(self) -> None:
-        from detector.validation import check_bool, check_number
+        from detector.validation import check_bool, check_choice, check_number
 
         check_bool("--no-scan-matching", self.scan_matching)
         check_number("--tf-max-gap", self.tf_max_gap, 0.0, 3600.0, low_open=True)
+        for frame, name in self.tf_frames.items():
+            check_choice("--tf-frame FRAME", frame, WORLD_AND_BASE_FRAMES)
+            if not isinstance(name, str) or not name:
+                raise TypeError(f"--tf-frame {frame}= needs a tf frame's name, got {name!r}")
+        names = list(self.tf_frames.values())
+        if len(set(names)) != len(names):
+            raise ValueError(f"--tf-frame gives one tf frame to several frames: {dict(self.tf_frames)}")
 
 
 # ------------------------------------------------------------------ the run
@@ -584,7 +623,10 @@ def _detect(
     runs = {
         t.name: _TopicRun(
             t, configs[t.msgtype], projection,
-            SensorPoses(tree, mounts.get(t.name), pose_options.scan_matching, _optical_setting(projection)),
+            SensorPoses(
+                tree, mounts.get(t.name), pose_options.scan_matching, _optical_setting(projection),
+                pose_options.tf_frames,
+            ),
         )
         for t in chosen
     }
@@ -791,16 +833,18 @@ class SensorPoses:
     A point cloud in a camera optical frame (z forward, x right, y down, as
     REP 103 names ``*_optical_frame``; ``optical`` None decides by that name)
     is turned by the bank to x forward: its tf poses are turned alike.
+    ``tf_frames`` names the tree's frames where they differ (``{"base_link": "base_footprint"}``).
     """
 
     def __init__(
         self, tree: TransformTree | None, mount: Pose2D | None, scan_matching: bool = True,
-        optical: bool | None = None,
+        optical: bool | None = None, tf_frames: Mapping[str, str] | None = None,
     ) -> None:
         self.tree = tree
         self.mount = mount
         self.scan_matching = scan_matching
         self.optical = optical
+        self.tf_frames = dict(tf_frames or {})
         self._plans: dict[str, list[tuple[str, PoseOf]]] = {}
         self._odometry: ScanOdometry | None = None
         self._odometry_origin: Pose2D | None = None
@@ -838,40 +882,42 @@ class SensorPoses:
         optical = not isinstance(msg, ScanMessage) and (
             sensor.endswith("optical_frame") if self.optical is None else self.optical
         )
-        if optical and self._linked(BASE, sensor):
+        base = self.tf_frames.get(BASE, BASE)
+        if optical and self._linked(base, sensor):
             tally.notes.append(f"{sensor!r} is an optical frame: its tf poses turned to x forward (its z axis)")
-        if self._linked(BASE, sensor):
-            plan.append((BASE, self._tf(BASE, sensor, optical)))
-            source(BASE, f"tf ({BASE} -> {sensor})")
+        if self._linked(base, sensor):
+            plan.append((BASE, self._tf(base, sensor, optical)))
+            source(BASE, f"tf ({base} -> {sensor})")
             if self.mount is not None:
-                tally.notes.append(f"--mount ignored: the tf tree has {BASE} -> {sensor}")
+                tally.notes.append(f"--mount ignored: the tf tree has {base} -> {sensor}")
             base_from_tf = True
         else:
             plan.append((BASE, lambda _m, _p: mount))
             source(BASE, given)
             if self.tree is not None:
                 tally.notes.append(
-                    f"the tf tree does not link {BASE} and the sensor's frame {sensor!r} "
+                    f"the tf tree does not link {base} and the sensor's frame {sensor!r} "
                     f"(frames: {', '.join(self.tree.frames)}): the mount is {given}"
                 )
             base_from_tf = False
         for frame in (ODOM, MAP):
-            if self._linked(frame, sensor):
-                plan.append((frame, self._tf(frame, sensor, optical)))
-                source(frame, f"tf ({frame} -> {sensor})")
-            elif not base_from_tf and self._linked(frame, BASE):
-                plan.append((frame, self._tf_with_mount(frame, mount)))
-                source(frame, f"tf ({frame} -> {BASE}) with the mount {given}")
+            name = self.tf_frames.get(frame, frame)
+            if self._linked(name, sensor):
+                plan.append((frame, self._tf(name, sensor, optical)))
+                source(frame, f"tf ({name} -> {sensor})")
+            elif not base_from_tf and self._linked(name, base):
+                plan.append((frame, self._tf_with_mount(name, base, mount)))
+                source(frame, f"tf ({name} -> {base}) with the mount {given}")
             elif frame == ODOM and self.scan_matching and isinstance(msg, ScanMessage):
                 plan.append((frame, self._matched))
-                source(frame, "scan matching of this topic's scans (no odom in the tf tree)")
+                source(frame, f"scan matching of this topic's scans (no {name} in the tf tree)")
             elif frame == ODOM:
                 plan.append((frame, _same_as(BASE)))
                 why = "scan matching off" if not self.scan_matching else "no scan matching of point clouds"
-                source(frame, f"standing still: as {BASE} (no odom in the tf tree; {why})")
+                source(frame, f"standing still: as {BASE} (no {name} in the tf tree; {why})")
             else:
                 plan.append((frame, _same_as(ODOM)))
-                source(frame, f"as {ODOM} (no map in the tf tree)")
+                source(frame, f"as {ODOM} (no {name} in the tf tree)")
         return plan
 
     def _linked(self, target: str, source: str) -> bool:
@@ -884,6 +930,7 @@ class SensorPoses:
 
     # ------------------------------------------------------------ sources
     def _tf(self, target: str, sensor: str, optical: bool = False) -> PoseOf:
+        """``sensor``'s pose in ``target`` (tf names) at each message's stamp."""
         from detector.transforms import TransformError, compose
 
         tree = self.tree
@@ -900,10 +947,11 @@ class SensorPoses:
 
         return pose_of
 
-    def _tf_with_mount(self, target: str, mount: Pose2D) -> PoseOf:
+    def _tf_with_mount(self, target: str, base: str, mount: Pose2D) -> PoseOf:
+        """The sensor's pose in ``target``: ``base``'s pose there (tf names) and the mount on it."""
         from detector.transforms import compose
 
-        base_pose = self._tf(target, BASE)
+        base_pose = self._tf(target, base)
 
         def pose_of(msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
             pose = base_pose(msg, poses)

@@ -51,7 +51,8 @@ def summary_numbers(text: str) -> dict[str, object]:
         )
     }
     total = re.search(r"^reported: (\d+) arrays with (\d+) objects", text, re.MULTILINE)
-    speed = re.search(r"^wall time: ([\d.]+) s, ([\d.]+)x faster than real time", text, re.MULTILINE)
+    # a loaded machine may draw frames slower than the recording ran: "0.9x real time (slower ...)"
+    speed = re.search(r"^wall time: ([\d.]+) s, ([\d.]+)x (?:faster than )?real time", text, re.MULTILINE)
     assert total and speed, text
     return {"topics": topics, "arrays": int(total[1]), "objects": int(total[2]), "speedup": float(speed[2])}
 

@@ -16,7 +16,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from agents.cli import main
 from agents.cli.detect import frame_title, speed_text
-from tests.agents.test_detect_command import STORE, _scan, ranges_at, run_detect, summary_numbers, write_scene
+from tests.agents.test_detect_command import STILL, STORE, _scan, ranges_at, run_detect, summary_numbers, write_scene
 from tests.conftest import real_scan
 
 LEG_TRACKER = "leg_tracker_demo_stationary_simple_environment.bag"
@@ -148,7 +148,7 @@ def test_every_option_has_a_help_text_with_its_default(capsys: pytest.CaptureFix
     blocks = re.split(r"\n(?=  -)", options.strip("\n"))
     names = [re.match(r"\s*(-\S+)", b)[1] for b in blocks]
     expected = ["--topic", "--out", "--frames-dir", "--video", "--video-fps", "--config", "--mount",
-                "--no-scan-matching", "--tf-max-gap", "--cloud-projection", "--quiet"]
+                "--no-scan-matching", "--tf-frame", "--tf-max-gap", "--cloud-projection", "--quiet"]
     assert names == ["-h,", *expected]
     for block in blocks[1:]:
         assert "default" in block, block
@@ -220,7 +220,7 @@ def test_the_frames_can_be_written_as_a_gif(scene: Path, tmp_path: Path, capsys:
     from PIL import Image
 
     video = tmp_path / "run.gif"
-    status, stdout, _ = run_detect([str(scene), "--video", str(video), "--video-fps", "5"], capsys)
+    status, stdout, _ = run_detect([str(scene), "--video", str(video), "--video-fps", "5", *STILL], capsys)
     assert status == 0
     drawn = int(re.search(r"^frames drawn: (\d+)$", stdout, re.MULTILINE)[1])
     assert drawn == summary_numbers(stdout)["arrays"] > 0

@@ -25,13 +25,14 @@ STANDING = TfScene(scans=120, velocity=(0.0, 0.0, 0.0), origin=(2.0, -1.0, 0.7))
 """The robot standing still, as the real scans show it, at a known pose in odom."""
 
 
-def poses_given(path: Path, mount: tuple[float, float, float] | None = None, scan_matching: bool = True
-                ) -> tuple[list[ScanMessage], list[dict], TopicTally]:
+def poses_given(path: Path, mount: tuple[float, float, float] | None = None, scan_matching: bool = True,
+                tf_frames: dict[str, str] | None = None) -> tuple[list[ScanMessage], list[dict], TopicTally]:
     """Every scan of ``path`` and the poses :class:`SensorPoses` gives the bank for it."""
     with BagReader(path) as bag:
         tree = read_tf(bag).tree
         scans = [m for m in bag.messages() if isinstance(m, ScanMessage)]
-    source, tally = SensorPoses(tree, mount, scan_matching), TopicTally("sensor_msgs/msg/LaserScan")
+    source = SensorPoses(tree, mount, scan_matching, tf_frames=tf_frames)
+    tally = TopicTally("sensor_msgs/msg/LaserScan")
     return scans, [source.at(scan, tally) for scan in scans], tally
 
 
@@ -90,6 +91,44 @@ def test_a_mount_missing_from_the_tree_comes_from_the_mount_option(
     assert ("  the tf tree does not link base_link and the sensor's frame 'laser' (frames: base_link, map, odom): "
             "the mount is 0,0,0 (no --mount)") in stdout
     assert "  base_link: 0,0,0 (no --mount); 20 posed" in stdout
+
+
+def test_a_tree_naming_the_robot_base_footprint_is_read_with_the_tf_frame_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = tmp_path / "footprint.bag"
+    write_tf_recording(bag, TfScene(scans=20, base_frame="base_footprint"))
+    scans, poses, tally = poses_given(bag, tf_frames={"base_link": "base_footprint"})
+    for scan, given in zip(scans, poses):
+        for frame in ("base_link", "odom", "map"):
+            assert same_pose(given[frame], laser_in(frame, scan.stamp, scans[0].stamp))
+    assert tally.frames["base_link"].source == "tf (base_footprint -> laser)" and tally.notes == []
+
+    status, stdout, _ = run_detect([str(bag)], capsys)  # without it: base_link is not in the tree
+    assert status == 0
+    assert "the tf tree does not link base_link and the sensor's frame 'laser'" in stdout
+    assert "  odom: tf (odom -> laser); 20 posed" in stdout
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--tf-frame", "base=base_footprint"], "--tf-frame expects FRAME=NAME with FRAME one of"),
+        (["--tf-frame", "map="], "--tf-frame expects FRAME=NAME"),
+        (["--tf-frame", "odom=a", "--tf-frame", "odom=b"], "--tf-frame given twice for 'odom'"),
+        (["--tf-frame", "odom=world", "--tf-frame", "map=world"], "--tf-frame gives one tf frame to several"),
+    ],
+)
+def test_a_bad_tf_frame_option_is_a_usage_error(
+    options: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = tmp_path / "driving.bag"
+    write_tf_recording(bag, TfScene(scans=3))
+    try:
+        status, _, stderr = run_detect([str(bag), *options], capsys)
+    except SystemExit as exit:  # argparse refuses what its type parser refuses
+        status, stderr = exit.code, capsys.readouterr().err
+    assert status == 2 and message in stderr
 
 
 def test_a_mount_option_is_ignored_where_the_tree_has_the_mount(
@@ -207,7 +246,7 @@ def test_the_help_documents_the_frame_options(capsys: pytest.CaptureFixture[str]
     with pytest.raises(SystemExit):
         main(["detect", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "--no-scan-matching" in text and "--tf-max-gap" in text and "/tf_static" in text
+    assert "--no-scan-matching" in text and "--tf-max-gap" in text and "--tf-frame" in text and "/tf_static" in text
     assert "(default: 0.5)" in text
 
 

@@ -68,6 +68,8 @@ class TfScene:
     """base_link's motion in odom; (0, 0, 0) for the robot standing still, as the scans show it."""
     origin: Pose = (0.0, 0.0, 0.0)
     """base_link's pose in odom at the first scan."""
+    base_frame: str = "base_link"
+    """The robot's frame, as the tree names it."""
     static_mount: bool = True
     odometry: bool = True
     localisation: bool = True
@@ -96,7 +98,7 @@ def tf_messages(scene: TfScene, start: float, end: float) -> list[tuple[str, flo
     """(topic, record time, transforms) of the scene's tf, in record-time order."""
     messages: list[tuple[str, float, list[Transform]]] = []
     if scene.static_mount:
-        messages.append(("/tf_static", start, [("base_link", "laser", start, MOUNT)]))
+        messages.append(("/tf_static", start, [(scene.base_frame, "laser", start, MOUNT)]))
     first = start - 0.013 + scene.late_start  # not in step with the scans
     count = int((end + 0.3 - first) * TF_RATE)  # map -> odom, at a fifth of the rate, past the last scan too
     for k in range(count):
@@ -105,7 +107,8 @@ def tf_messages(scene: TfScene, start: float, end: float) -> list[tuple[str, flo
             continue
         transforms: list[Transform] = []
         if scene.odometry:
-            transforms.append(("odom", "base_link", stamp, base_in_odom(stamp, start, scene.velocity, scene.origin)))
+            pose = base_in_odom(stamp, start, scene.velocity, scene.origin)
+            transforms.append(("odom", scene.base_frame, stamp, pose))
         if scene.localisation and k % 10 == 0:
             transforms.append(("map", "odom", stamp, MAP_ODOM))
         if transforms:
@@ -113,7 +116,7 @@ def tf_messages(scene: TfScene, start: float, end: float) -> list[tuple[str, flo
         if scene.odometry and k == scene.jump_back_at:
             earlier = stamp - 0.1
             pose = base_in_odom(earlier, start, scene.velocity, scene.origin)
-            messages.append(("/tf", stamp, [("odom", "base_link", earlier, pose)]))
+            messages.append(("/tf", stamp, [("odom", scene.base_frame, earlier, pose)]))
     return sorted(messages, key=lambda m: m[1])
 
 
