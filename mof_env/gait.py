@@ -113,26 +113,30 @@ class Gait:
         self.phase = np.where(stepping, (self.phase + dt * stride_rate) % 1.0, self.phase)
         # A foot lands half a stance ahead of where the body will be at touchdown; standing, under the body.
         ahead = np.where(walking, 1.0, 0.0)[:, None] * velocities / stride_rate[:, None]
-        for leg in range(2):
-            self._move_leg(leg, stepping, under_body[:, leg], ahead)
+        self._move_legs(stepping, under_body, ahead)
         return self.feet
 
-    def _move_leg(self, leg: int, stepping: np.ndarray, under_body: np.ndarray, ahead: np.ndarray) -> None:
-        """Lift, carry or land one leg of everyone; ``ahead`` is each body's travel over one stride (m)."""
+    def _move_legs(self, stepping: np.ndarray, under_body: np.ndarray, ahead: np.ndarray) -> None:
+        """Lift, carry or land both legs of everyone; ``ahead`` is each body's travel over one stride (m)."""
         swing = self.config.swing_fraction
-        progress = ((self.phase + 0.5 * leg) % 1.0) / swing  # in [0, 1) while swinging
-        in_swing = stepping & (progress < 1.0)
-        lifted = in_swing & self.planted[:, leg]
-        self._lift[lifted, leg] = self.feet[lifted, leg]
+        progress = ((self.phase[:, None] + _LEG_PHASES) % 1.0) / swing  # (n, 2), in [0, 1) while swinging
+        in_swing = stepping[:, None] & (progress < 1.0)
+        lifted = in_swing & self.planted
+        self._lift[lifted] = self.feet[lifted]
         # Touchdown comes after the rest of the swing; the body then has half a stance to reach the foot.
-        lead = (1.0 - np.minimum(progress, 1.0)) * swing + 0.5 * self.config.stance_fraction
-        self._target[in_swing, leg] = (under_body + lead[:, None] * ahead)[in_swing]
-        ease = (0.5 - 0.5 * np.cos(math.pi * np.minimum(progress, 1.0)))[:, None]
-        carried = self._lift[:, leg] + ease * (self._target[:, leg] - self._lift[:, leg])
-        self.feet[in_swing, leg] = carried[in_swing]
-        landed = ~in_swing & ~self.planted[:, leg]
-        self.feet[landed, leg] = self._target[landed, leg]
-        self.planted[:, leg] = ~in_swing
+        done = np.minimum(progress, 1.0)
+        lead = (1.0 - done) * swing + 0.5 * self.config.stance_fraction
+        self._target[in_swing] = (under_body + lead[:, :, None] * ahead[:, None, :])[in_swing]
+        ease = (0.5 - 0.5 * np.cos(math.pi * done))[:, :, None]
+        carried = self._lift + ease * (self._target - self._lift)
+        self.feet[in_swing] = carried[in_swing]
+        landed = ~in_swing & ~self.planted
+        self.feet[landed] = self._target[landed]
+        self.planted = ~in_swing
+
+
+_LEG_PHASES = np.array([0.0, 0.5])
+"""Each leg's gait phase ahead of the left leg's (a cycle = 1)."""
 
 
 def _beside(positions: np.ndarray, headings: np.ndarray, hip_width: float) -> np.ndarray:

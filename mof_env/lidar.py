@@ -302,19 +302,17 @@ def hit_surfaces(
 
 def _along_surface(points: np.ndarray, directions: np.ndarray, wraps: bool) -> np.ndarray:
     """|sin(incidence)| per beam: the beam's component along the segment to its nearer neighbouring hit point."""
-    n = points.shape[1]
     pad = points[:, -1:] if wraps else np.full((2, 1), np.nan)
     before = np.concatenate((pad, points[:, :-1]), axis=1) - points
     pad = points[:, :1] if wraps else np.full((2, 1), np.nan)
     after = np.concatenate((points[:, 1:], pad), axis=1) - points
     d_before, d_after = np.hypot(before[0], before[1]), np.hypot(after[0], after[1])
-    d_before, d_after = np.nan_to_num(d_before, nan=np.inf), np.nan_to_num(d_after, nan=np.inf)
-    use_after = d_after < d_before
+    use_after = (d_after < d_before) | np.isnan(d_before)  # NaN: no hit point on that side
     tangent = np.where(use_after, after, before)
     length = np.where(use_after, d_after, d_before)
     with np.errstate(invalid="ignore", divide="ignore"):
         sine = np.abs(tangent[0] * directions[0] + tangent[1] * directions[1]) / length
-    return np.where(np.isfinite(sine), sine, 0.0) if n else sine
+    return np.where(np.isfinite(sine), sine, 0.0)
 
 
 @dataclass(eq=False)

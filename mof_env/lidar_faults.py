@@ -122,11 +122,14 @@ class LidarFaults:
         r = np.asarray(ranges, dtype=float)
         cosine = np.clip(np.cos(np.asarray(incidence, dtype=float)), 0.0, 1.0)
         gloss = np.asarray(glossiness, dtype=float)
-        seen = np.asarray(reflectivity, dtype=float) * ((1.0 - gloss) + gloss * cosine ** (self.glossy_exponent - 1))
+        seen = np.asarray(reflectivity, dtype=float)
+        if gloss.any():
+            seen = seen * ((1.0 - gloss) + gloss * cosine ** (self.glossy_exponent - 1))
         with np.errstate(divide="ignore", invalid="ignore"):
             margin = np.log(seen * cosine) - 2.0 * np.log(r / self.detection_range)
-        margin = np.where(np.isfinite(r) & (r > 0), margin, -np.inf)
-        return ndtr(np.nan_to_num(margin, nan=-np.inf, neginf=-1e9) / self.detection_spread)
+        # Nothing hit (inf), no range (0) and undefined margins (NaN) never return.
+        margin = np.where(np.isfinite(r) & (r > 0) & (margin == margin), margin, -np.inf)
+        return ndtr(margin / self.detection_spread)
 
 
 def apply_faults(
