@@ -21,10 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from detector.compile import njit
 from detector.validation import check_number
-
-
-NEIGHBOURS = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)])
 
 
 @dataclass(frozen=True)
@@ -82,11 +80,8 @@ class StaticMemory:
             self._rate = 0.9 * self._rate + 0.1 / (stamp - self._stamp)
         self._stamp = float(stamp)
         self._follow(np.asarray(sensor, dtype=float))
-        rows, cols, inside = self._cells(points[np.isfinite(points).all(axis=1)])
-        r, c = rows[inside], cols[inside]
-        # a cell hit by several returns gets one hit: repeated indices assign the same value
-        self._evidence[r, c] = self._faded(r, c, stamp) + 1.0
-        self._last[r, c] = stamp
+        _hit(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
+             self._stamp, self.config.fade)
 
     def static(self, points: np.ndarray) -> np.ndarray:
         """Whether each point (N, 2), world frame, falls in or next to a static cell (False outside the grid).
@@ -98,11 +93,8 @@ class StaticMemory:
         out = np.zeros(len(points), dtype=bool)
         if self._stamp is None:
             return out
-        rows, cols, inside = self._cells(points)
-        r = np.clip(rows[inside, None] + NEIGHBOURS[:, 0], 0, self.cells - 1)
-        c = np.clip(cols[inside, None] + NEIGHBOURS[:, 1], 0, self.cells - 1)
-        evidence = self._faded(r, c, self._stamp).max(axis=1)
-        out[inside] = evidence >= self.config.threshold(self._rate) - 1e-9
+        _static(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
+                self._stamp, self.config.fade, self.config.threshold(self._rate) - 1e-9, out)
         return out
 
     def segment_is_static(self, points: np.ndarray) -> bool:
@@ -111,15 +103,6 @@ class StaticMemory:
         return bool(mask.size and mask.mean() >= self.config.static_share)
 
     # ------------------------------------------------------------ internals
-    def _faded(self, r: np.ndarray, c: np.ndarray, stamp: float) -> np.ndarray:
-        age = stamp - self._last[r, c]
-        return np.where(np.isfinite(age), self._evidence[r, c] * np.exp(-age / self.config.fade), 0.0)
-
-    def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        index = np.floor(points / self.config.resolution).astype(np.int64) - self._origin
-        inside = (index >= 0).all(axis=1) & (index < self.cells).all(axis=1)
-        return index[:, 0], index[:, 1], inside
-
     def _follow(self, sensor: np.ndarray) -> None:
         """Keep the sensor within the middle half of the grid, moving the grid in whole cells."""
         cell = np.floor(sensor / self.config.resolution).astype(np.int64)
@@ -132,6 +115,44 @@ class StaticMemory:
         self._evidence = _shifted(self._evidence, offset, 0.0)
         self._last = _shifted(self._last, offset, -np.inf)
         self._origin = self._origin + offset
+
+
+@njit
+def _faded(evidence: np.ndarray, last: np.ndarray, i: int, j: int, stamp: float, fade: float) -> float:
+    """The evidence of cell (i, j) at ``stamp``."""
+    age = stamp - last[i, j]
+    return evidence[i, j] * math.exp(-age / fade) if age < math.inf else 0.0
+
+
+@njit
+def _hit(evidence: np.ndarray, last: np.ndarray, points: np.ndarray, x0: int, y0: int, resolution: float,
+         stamp: float, fade: float) -> None:
+    """One hit at ``stamp`` for each cell some of the world ``points`` fall in (several points: one hit)."""
+    n = evidence.shape[0]
+    for k in range(points.shape[0]):
+        x, y = points[k, 0], points[k, 1]
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        i, j = int(math.floor(x / resolution)) - x0, int(math.floor(y / resolution)) - y0
+        if 0 <= i < n and 0 <= j < n and last[i, j] != stamp:
+            evidence[i, j] = _faded(evidence, last, i, j, stamp, fade) + 1.0
+            last[i, j] = stamp
+
+
+@njit
+def _static(evidence: np.ndarray, last: np.ndarray, points: np.ndarray, x0: int, y0: int, resolution: float,
+            stamp: float, fade: float, threshold: float, out: np.ndarray) -> None:
+    """``out[k]``: whether point ``k`` falls in the grid in or next to a cell whose evidence reaches ``threshold``."""
+    n = evidence.shape[0]
+    for k in range(points.shape[0]):
+        i, j = int(math.floor(points[k, 0] / resolution)) - x0, int(math.floor(points[k, 1] / resolution)) - y0
+        if not (0 <= i < n and 0 <= j < n):
+            continue
+        best = 0.0
+        for a in range(max(i - 1, 0), min(i + 2, n)):
+            for b in range(max(j - 1, 0), min(j + 2, n)):
+                best = max(best, _faded(evidence, last, a, b, stamp, fade))
+        out[k] = best >= threshold
 
 
 def _shifted(grid: np.ndarray, shift: np.ndarray, fill: float) -> np.ndarray:

@@ -36,6 +36,7 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
+from detector.compile import njit
 from detector.frames import Pose2D
 from detector.scan_geometry import ScanGeometry
 from detector.static_memory import StaticMemory, StaticMemoryConfig
@@ -43,6 +44,7 @@ from detector.tracks import TrackArray, TrackConfig, Tracker
 from detector.validation import check_bool, check_int, check_number, from_mapping
 
 
+_NO_INDEX = np.zeros(0, dtype=np.intp)
 ROUND = 0.15
 """A segment whose centroid lies this share of its width in front of its chord is round (a half circle: 0.32)."""
 
@@ -70,8 +72,8 @@ class TrackLayerConfig:
     leg_radius: float = 0.06
     radius_max: float = 0.6
     """The largest radius the circle model of a segment's centre may assume."""
-    pair_distance: float = 0.55
-    """Two legs whose centres lie this close are one person's."""
+    pair_distance: float = 0.8
+    """Two legs whose centres lie this close are one person's (a fast walker's feet are a step apart)."""
     leg_noise: float = 0.45
     """Position uncertainty (m) of a person seen by one leg (a leg swings up to half a step from the body)."""
     person_noise: float = 0.08
@@ -189,19 +191,22 @@ class TrackLayer:
         returns = points @ rotation.T + (x, y) if memory is not None else points
         if memory is not None:
             memory.update(stamp, (x, y), returns)
-        labels = self._clusters(points, r[beam], beam)
-        count = int(labels.max()) + 1 if labels.size else 0
-        size = np.bincount(labels, minlength=count)
-        first, last = _ends(labels, count)
-        width = np.hypot(*(points[last] - points[first]).T) if count else np.zeros(0)
-        keep = (size >= self.config.min_beams) & (width <= self.config.max_width)
+        config = self.config
+        if self.geometry.sees_360:  # start the circle at its widest gap, which no segment spans
+            beam, points, returns = _from_widest_gap(beam, points, returns, self.geometry.n_points)
+        labels, size, mean, first, last, closest = _segments(
+            points, r[beam % self.geometry.n_points], beam, config.cluster_distance,
+            config.cluster_distance_max, abs(self.geometry.angle_increment) / math.sin(config.grazing_angle),
+        )
+        beam = beam % self.geometry.n_points
+        count = len(size)
+        width = np.hypot(*(points[last] - points[first]).T)
+        keep = (size >= config.min_beams) & (width <= config.max_width)
         if memory is not None:
             candidate = keep[labels]
             static = np.bincount(labels[candidate], weights=memory.static(returns[candidate]), minlength=count)
             keep &= static < memory.config.static_share * size
-        mean = np.stack([np.bincount(labels, weights=points[:, i], minlength=count) for i in (0, 1)], axis=1)
-        mean = mean[keep] / size[keep, None]
-        closest = _nearest(r[beam], labels, count)[keep]
+        mean, closest = mean[keep], closest[keep]
         radius = np.clip(0.5 * width[keep], self.config.leg_radius, self.config.radius_max)
         round_ = (width[keep] <= self.config.leg_width) | _bulges(mean, points[first[keep]], points[last[keep]])
         centres = _circle_centres(mean, np.where(round_, radius, 0.0)) @ rotation.T + (x, y)
@@ -236,72 +241,114 @@ class TrackLayer:
         with np.errstate(invalid="ignore"):
             return outside | ~np.isfinite(r[beyond]) | (r[beyond] < self.range_min) | (r[beyond] < r[end])
 
-    def _clusters(self, points: np.ndarray, ranges: np.ndarray, beam: np.ndarray) -> np.ndarray:
-        """Segment label of each return (in beam order); a full circle's last segment joins its first if close."""
-        if len(points) == 0:
-            return np.zeros(0, dtype=np.intp)
-        gap = np.hypot(*np.diff(points, axis=0).T) > self._threshold(ranges[:-1], np.diff(beam))
-        labels = np.concatenate(([0], np.cumsum(gap))).astype(np.intp)
-        wrap = self.geometry.n_points - beam[-1] + beam[0]
-        if (self.geometry.sees_360 and labels[-1] > 0
-                and np.hypot(*(points[0] - points[-1])) <= self._threshold(ranges[-1:], np.array([wrap]))[0]):
-            labels[labels == labels[-1]] = 0
-        return labels
-
-    def _threshold(self, ranges: np.ndarray, beams_apart: np.ndarray) -> np.ndarray:
-        """Largest distance between consecutive returns of one segment, ``beams_apart`` beams apart at ``ranges``."""
-        config = self.config
-        spacing = ranges * beams_apart * abs(self.geometry.angle_increment) / math.sin(config.grazing_angle)
-        return np.clip(spacing, config.cluster_distance, config.cluster_distance_max)
-
     def _pair_legs(self, centres: np.ndarray, widths: np.ndarray, ends: np.ndarray, closest: np.ndarray,
                    ranges: np.ndarray, along: np.ndarray) -> Measurements:
         """Closest pairs of legs first; unpaired legs and other segments pass alone."""
         config = self.config
         is_leg = widths <= config.leg_width if config.pair_legs else np.zeros(len(widths), dtype=bool)
-        legs = np.flatnonzero(is_leg)
-        order: list[tuple[int, ...]] = []
-        if legs.size >= 2:
-            d = np.hypot(*(centres[legs, None, :] - centres[None, legs, :]).transpose(2, 0, 1))
-            i, j = np.triu_indices(legs.size, 1)
-            close = np.flatnonzero(d[i, j] <= config.pair_distance)
-            paired: set[int] = set()
-            for k in close[np.argsort(d[i[close], j[close]], kind="stable")]:
-                a, b = int(legs[i[k]]), int(legs[j[k]])
-                if a not in paired and b not in paired:
-                    paired.update((a, b))
-                    order.append((a, b))
-            order += [(k,) for k in range(len(centres)) if k not in paired]
-        else:
-            order = [(k,) for k in range(len(centres))]
-        return self._measurements(order, centres, widths, ends, closest, is_leg, ranges, along)
+        first, second = self._pairs(centres, np.flatnonzero(is_leg))
+        alone = np.ones(len(centres), dtype=bool)
+        alone[first], alone[second] = False, False
+        single = np.flatnonzero(alone)
+        return self._measurements(first, second, single, centres, widths, ends, closest, is_leg, ranges, along)
 
-    def _measurements(self, order: list[tuple[int, ...]], centres: np.ndarray, widths: np.ndarray,
-                      ends: np.ndarray, closest: np.ndarray, is_leg: np.ndarray, ranges: np.ndarray,
-                      along: np.ndarray) -> Measurements:
-        """One measurement per group of segments (a pair of legs, or one segment)."""
+    def _pairs(self, centres: np.ndarray, legs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs of legs (indices into ``centres``), the closest first, each leg in one pair at most."""
+        if legs.size < 2:
+            return _NO_INDEX, _NO_INDEX
+        d = np.hypot(*(centres[legs, None, :] - centres[None, legs, :]).transpose(2, 0, 1))
+        i, j = np.triu_indices(legs.size, 1)
+        close = np.flatnonzero(d[i, j] <= self.config.pair_distance)
+        paired: set[int] = set()
+        first, second = [], []
+        for k in close[np.argsort(d[i[close], j[close]], kind="stable")].tolist():
+            a, b = int(legs[i[k]]), int(legs[j[k]])
+            if a not in paired and b not in paired:
+                paired.update((a, b))
+                first.append(a)
+                second.append(b)
+        return np.array(first, dtype=np.intp), np.array(second, dtype=np.intp)
+
+    def _measurements(self, first: np.ndarray, second: np.ndarray, single: np.ndarray, centres: np.ndarray,
+                      widths: np.ndarray, ends: np.ndarray, closest: np.ndarray, is_leg: np.ndarray,
+                      ranges: np.ndarray, along: np.ndarray) -> Measurements:
+        """One measurement per pair of legs (first), then one per segment left alone."""
         config, n = self.config, self.geometry.n_points
-        k = len(order)
-        positions, noise = np.zeros((k, 2)), np.zeros((k, 2, 2))
-        legs, beams = np.zeros(k, dtype=np.int64), np.zeros((k, 2), dtype=np.intp)
-        near, width = np.zeros(k, dtype=np.intp), np.zeros(k)
-        for m, group in enumerate(order):
-            if len(group) == 2:
-                a, b = group
-                # the pair runs from the leg met first to the other, the shorter way round the scan
-                a, b = (a, b) if (ends[b, 0] - ends[a, 0]) % n <= (ends[a, 0] - ends[b, 0]) % n else (b, a)
-                positions[m] = 0.5 * (centres[a] + centres[b])
-                noise[m], legs[m] = config.person_noise**2 * np.eye(2), 2
-                beams[m] = ends[a, 0], ends[b, 1]
-                near[m] = closest[a] if ranges[closest[a]] <= ranges[closest[b]] else closest[b]
-                width[m] = _chord(ranges, self._directions, ends[a, 0], ends[b, 1])
-            else:
-                (a,) = group
-                positions[m] = centres[a]
-                noise[m] = (config.leg_noise if is_leg[a] else config.object_noise) ** 2 * np.eye(2) + along[a]
-                legs[m] = 1 if is_leg[a] else 0
-                beams[m], near[m], width[m] = ends[a], closest[a], widths[a]
-        return Measurements(positions, noise, legs, beams, near, width)
+        # a pair runs from the leg met first to the other, the shorter way round the scan
+        swap = (ends[second, 0] - ends[first, 0]) % n > (ends[first, 0] - ends[second, 0]) % n
+        a, b = np.where(swap, second, first), np.where(swap, first, second)
+        pair_beams = np.stack((ends[a, 0], ends[b, 1]), axis=1)
+        nearer = np.where(ranges[closest[a]] <= ranges[closest[b]], closest[a], closest[b])
+        span = ranges[pair_beams[:, 1], None] * self._directions[pair_beams[:, 1]] - (
+            ranges[pair_beams[:, 0], None] * self._directions[pair_beams[:, 0]])
+        leg = is_leg[single]
+        sigma = np.concatenate((np.full(len(a), config.person_noise),
+                                np.where(leg, config.leg_noise, config.object_noise)))
+        noise = (sigma**2)[:, None, None] * np.eye(2)
+        noise[len(a):] += along[single]
+        return Measurements(
+            positions=np.concatenate((0.5 * (centres[a] + centres[b]), centres[single])),
+            noise=noise,
+            legs=np.concatenate((np.full(len(a), 2), leg.astype(np.int64))),
+            beams=np.concatenate((pair_beams, ends[single])),
+            closest=np.concatenate((nearer, closest[single])),
+            widths=np.concatenate((np.hypot(span[:, 0], span[:, 1]), widths[single])),
+        )
+
+
+@njit
+def _segments(
+    points: np.ndarray, ranges: np.ndarray, beam: np.ndarray, distance_min: float, distance_max: float,
+    spacing: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Segments of the returns ``points`` (M, 2), in beam order (beams ``beam``, ranges ``ranges``; on a
+    full circle the order may start anywhere, ``beam`` counting on across the seam).
+
+    Consecutive returns ``k`` beams apart start a new segment when farther apart than
+    ``ranges * k * spacing`` clipped to [distance_min, distance_max]. Returns each return's label, and
+    per segment its size, mean point, first and last return and nearest return.
+    """
+    m = points.shape[0]
+    labels = np.zeros(m, dtype=np.intp)
+    label = 0
+    for j in range(1, m):
+        gap = math.hypot(points[j, 0] - points[j - 1, 0], points[j, 1] - points[j - 1, 1])
+        limit = min(max(ranges[j - 1] * (beam[j] - beam[j - 1]) * spacing, distance_min), distance_max)
+        if gap > limit:
+            label += 1
+        labels[j] = label
+    count = label + 1 if m else 0
+    size = np.zeros(count, dtype=np.intp)
+    mean = np.zeros((count, 2))
+    first = np.full(count, -1, dtype=np.intp)
+    last = np.zeros(count, dtype=np.intp)
+    nearest = np.zeros(count, dtype=np.intp)
+    for j in range(m):
+        k = labels[j]
+        if size[k] == 0 or ranges[j] < ranges[nearest[k]]:
+            nearest[k] = j
+        if first[k] < 0:
+            first[k] = j
+        size[k] += 1
+        mean[k, 0] += points[j, 0]
+        mean[k, 1] += points[j, 1]
+        last[k] = j
+    for k in range(count):
+        mean[k, 0] /= size[k]
+        mean[k, 1] /= size[k]
+    return labels, size, mean, first, last, nearest
+
+
+def _from_widest_gap(beam: np.ndarray, points: np.ndarray, returns: np.ndarray, n: int
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A full circle's returns in beam order from just after the widest jump between neighbouring returns
+    (the seam included); the beams past the seam counted on from ``n``."""
+    if len(beam) < 2:
+        return beam, points, returns
+    jump = np.hypot(*(points - np.roll(points, 1, axis=0)).T)  # jump[j]: from return j-1 to return j
+    start = int(np.argmax(jump))
+    order = np.roll(np.arange(len(beam)), -start)
+    return np.where(order < start, beam[order] + n, beam[order]), points[order], returns[order]
 
 
 def _middle(beams: np.ndarray, n: int) -> np.ndarray:
@@ -322,20 +369,6 @@ def _along(chord: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """(K, 2, 2) covariances of ``sigma`` (m) along each chord (K, 2), none across."""
     u = chord / np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-9)[:, None]
     return (sigma**2)[:, None, None] * u[:, :, None] * u[:, None, :]
-
-
-def _chord(ranges: np.ndarray, directions: np.ndarray, first: int, last: int) -> float:
-    """Distance between the returns of two beams."""
-    return float(np.hypot(*(ranges[last] * directions[last] - ranges[first] * directions[first])))
-
-
-def _nearest(ranges: np.ndarray, labels: np.ndarray, count: int) -> np.ndarray:
-    """Index (among the returns) of each segment's nearest return."""
-    if count == 0:
-        return np.zeros(0, dtype=np.intp)
-    order = np.lexsort((ranges, labels))  # by segment, nearest first
-    starts = np.flatnonzero(np.diff(labels[order], prepend=-1))
-    return order[starts]
 
 
 def _bulges(centroids: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
@@ -365,23 +398,6 @@ def _circle_centres(centroids: np.ndarray, radius: np.ndarray) -> np.ndarray:
         t = np.arccos(sin_p)
         distance = c + distance * 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
     return centroids * (distance / c)[:, None]
-
-
-def _ends(labels: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Index of the first and last return of each segment (a joined wrap-around segment: its two far ends)."""
-    if count == 0:
-        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
-    boundaries = np.flatnonzero(np.diff(labels)) + 1
-    starts = np.concatenate(([0], boundaries))
-    stops = np.concatenate((boundaries - 1, [len(labels) - 1]))
-    first = np.empty(count, dtype=np.intp)
-    last = np.empty(count, dtype=np.intp)
-    # for a segment split in two pieces (joined across the seam), the later piece's start and the earlier's stop
-    first[labels[starts[::-1]]] = starts[::-1]
-    last[labels[stops]] = stops
-    if labels[-1] == 0 and len(starts) > 1:
-        first[0], last[0] = starts[-1], stops[0]
-    return first, last
 
 
 __all__ = ["Measurements", "TrackLayer", "TrackLayerConfig"]

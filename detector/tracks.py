@@ -12,8 +12,8 @@
 - a track is *confirmed* after ``confirm_hits`` updates, *coasts* (predicted
   only) through missed scans and is deleted after ``max_coast`` seconds
   unseen; unpaired measurements start tentative tracks; ids are never reused;
-- of two tracks closer than ``merge_distance``, the one with fewer updates is
-  deleted;
+- of two tracks closer than ``merge_distance`` and moving alike, the one with
+  fewer updates is deleted;
 - a track *moves* when its speed exceeds both ``min_speed`` and
   ``moving_sigmas`` standard deviations of its speed estimate.
 """
@@ -48,11 +48,13 @@ class TrackConfig:
     """... and within this many metres of it, however uncertain the track."""
     confirm_hits: int = 5
     """Updates after which a track is confirmed."""
-    max_coast: float = 0.6
+    max_coast: float = 0.4
     """A track unseen for longer than this (s) is deleted; a tentative one after its first miss."""
-    merge_distance: float = 0.3
-    """Of two tracks closer than this (m), the one with fewer updates is deleted: one object, two tracks
-    (0: never merged)."""
+    merge_distance: float = 0.6
+    """Of two tracks closer than this (m) whose velocities differ by less than ``merge_speed``, the one
+    with fewer updates is deleted: one object (a person's two legs), two tracks (0: never merged)."""
+    merge_speed: float = 0.5
+    """... (m/s)."""
     min_speed: float = 0.15
     """A track moves only above this speed (m/s) ..."""
     moving_sigmas: float = 1.0
@@ -67,6 +69,7 @@ class TrackConfig:
         check_int("tracks.confirm_hits", self.confirm_hits, 1, 1000)
         check_number("tracks.max_coast", self.max_coast, 0.0, 60.0)
         check_number("tracks.merge_distance", self.merge_distance, 0.0, 100.0)
+        check_number("tracks.merge_speed", self.merge_speed, 0.0, 100.0)
         check_number("tracks.min_speed", self.min_speed, 0.0, 100.0)
         check_number("tracks.moving_sigmas", self.moving_sigmas, 0.0, 100.0)
 
@@ -134,14 +137,16 @@ class Tracker:
         if self.stamp is not None:
             self._predict(stamp - self.stamp)
         self.stamp = stamp
-        pairs = self._assign(z, r, tau)
+        tracks, paired = self._assign(z, r, tau)
         measurement = np.full(len(self), -1, dtype=np.int64)
-        for track, k in pairs:
-            self._correct(track, z[k], r[k], tau[k])
-            measurement[track] = k
+        if len(tracks):
+            self._correct(tracks, z[paired], r[paired], tau[paired])
+            measurement[tracks] = paired
         self._hits[measurement >= 0] += 1
         self._last_seen[measurement >= 0] = stamp
-        unpaired = np.setdiff1d(np.arange(len(z)), [k for _, k in pairs])
+        left = np.ones(len(z), dtype=bool)
+        left[paired] = False
+        unpaired = np.flatnonzero(left)
         measurement = np.concatenate((measurement, unpaired))
         self._start(z[unpaired], r[unpaired], stamp)
         keep = self._survivors(stamp)
@@ -174,7 +179,9 @@ class Tracker:
         if r.shape != (len(z), 2, 2) or not np.isfinite(r).all():
             raise ValueError(f"noise must be {len(z)} standard deviations or ({len(z)}, 2, 2) covariances, "
                              f"got shape {r.shape}")
-        if not (np.allclose(r, r.transpose(0, 2, 1)) and (np.linalg.eigvalsh(r) > 0).all()):
+        # symmetric, and both eigenvalues positive: a positive diagonal entry and determinant
+        if not ((r[:, 0, 1] == r[:, 1, 0]).all() and (r[:, 0, 0] > 0).all()
+                and (r[:, 0, 0] * r[:, 1, 1] > r[:, 0, 1] ** 2).all()):
             raise ValueError("noise covariances must be symmetric and positive definite")
         return stamp, z, r
 
@@ -189,10 +196,11 @@ class Tracker:
         self._x = self._x @ f.T
         self._p = f @ self._p @ f.T + noise
 
-    def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> list[tuple[int, int]]:
-        """Gated global assignment of measurements to tracks: (track, measurement) pairs."""
+    def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gated global assignment of measurements to tracks: the paired tracks and their measurements."""
+        none = np.zeros(0, dtype=np.int64)
         if len(self) == 0 or len(z) == 0:
-            return []
+            return none, none
         # each measurement sees a track where it is ``tau`` after the stamp: H = [I, tau I]
         h = np.zeros((len(z), 2, STATE))
         h[:, 0, 0] = h[:, 1, 1] = 1.0
@@ -202,19 +210,23 @@ class Tracker:
         mahalanobis2 = np.einsum("tki,tkij,tkj->tk", d, np.linalg.inv(s), d)
         allowed = (mahalanobis2 <= self.config.gate**2) & (np.hypot(d[..., 0], d[..., 1]) <= self.config.max_gate_distance)
         if not allowed.any():
-            return []
+            return none, none
         cost = np.where(allowed, mahalanobis2, 1e9)
         rows, cols = linear_sum_assignment(cost)
-        return [(int(t), int(k)) for t, k in zip(rows, cols) if allowed[t, k]]
+        good = allowed[rows, cols]
+        return rows[good].astype(np.int64), cols[good].astype(np.int64)
 
-    def _correct(self, track: int, z: np.ndarray, r: np.ndarray, tau: float) -> None:
-        p = self._p[track]
-        h = np.array([[1.0, 0.0, tau, 0.0], [0.0, 1.0, 0.0, tau]])
-        s = h @ p @ h.T + r
-        gain = p @ h.T @ np.linalg.inv(s)
-        self._x[track] = self._x[track] + gain @ (z - h @ self._x[track])
+    def _correct(self, tracks: np.ndarray, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> None:
+        """Kalman updates of ``tracks`` by their measurements, taken ``tau`` after the stamp (Joseph form)."""
+        p = self._p[tracks]
+        h = np.zeros((len(tracks), 2, STATE))
+        h[:, 0, 0] = h[:, 1, 1] = 1.0
+        h[:, 0, 2] = h[:, 1, 3] = tau
+        ht = h.transpose(0, 2, 1)
+        gain = p @ ht @ np.linalg.inv(h @ p @ ht + r)
+        self._x[tracks] += (gain @ (z - (h @ self._x[tracks][:, :, None])[:, :, 0])[:, :, None])[:, :, 0]
         joseph = np.eye(STATE) - gain @ h
-        self._p[track] = joseph @ p @ joseph.T + gain @ r @ gain.T
+        self._p[tracks] = joseph @ p @ joseph.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
 
     def _start(self, z: np.ndarray, r: np.ndarray, stamp: float) -> None:
         n = len(z)
@@ -237,14 +249,17 @@ class Tracker:
         return alive & ~self._duplicates(alive)
 
     def _duplicates(self, alive: np.ndarray) -> np.ndarray:
-        """Tracks within ``merge_distance`` of a living track with more updates (the older on a tie)."""
+        """Tracks within ``merge_distance`` of a living track with more updates (the older on a tie) moving
+        alike (velocities within ``merge_speed``)."""
         limit = self.config.merge_distance
         if limit <= 0 or len(self) < 2:
             return np.zeros(len(self), dtype=bool)
-        d = np.hypot(*(self._x[:, None, :2] - self._x[None, :, :2]).transpose(2, 0, 1))
+        difference = self._x[:, None, :] - self._x[None, :, :]
+        d = np.hypot(difference[..., 0], difference[..., 1])
+        alike = np.hypot(difference[..., 2], difference[..., 3]) < self.config.merge_speed
         stronger = (self._hits[None, :] > self._hits[:, None]) | (
             (self._hits[None, :] == self._hits[:, None]) & (self._ids[None, :] < self._ids[:, None]))
-        return ((d < limit) & stronger & alive[None, :]).any(axis=1)
+        return ((d < limit) & alike & stronger & alive[None, :]).any(axis=1)
 
     def _report(self, measurement: np.ndarray) -> TrackArray:
         velocity_cov = self._p[:, 2:, 2:]

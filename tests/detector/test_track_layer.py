@@ -184,3 +184,15 @@ def test_a_bank_with_the_track_layer_reports_moving_tracks_with_ids_covariances_
     record = json.loads(out.to_json())["objects"][0]
     assert record["track_id"] >= 0 and len(record["position_covariance"]) == 2
     assert np.all(np.linalg.eigvalsh(out.velocity_covariances) > 0)
+
+
+def test_an_object_across_the_seam_of_a_full_circle_is_one_segment():
+    """Beams 0 and n-1 are neighbours on a 360-degree lidar: a disc straight along angle 0 is one measurement."""
+    layer = TrackLayer(TrackLayerConfig(), angle_min=0.0, angle_increment=INC, n_points=N, range_max=8.0)
+    angles = INC * np.arange(N)
+    measured = layer.measure(0.0, scan(angles, (0.0, 0.0, 0.0), [(2.0, 0.0, 0.3)], [], 8.0))
+    assert len(measured) == 1
+    first, last = measured.beams[0]
+    assert first > N - 30 and last < 30  # from before the seam to after it
+    assert measured.positions[0] == pytest.approx([2.0, 0.0], abs=0.03)
+    assert measured.widths[0] == pytest.approx(0.6, abs=0.05)

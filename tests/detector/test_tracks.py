@@ -43,11 +43,11 @@ def test_ids_survive_two_walkers_crossing():
 
 
 def test_a_track_coasts_through_missed_scans_and_is_deleted_after_max_coast():
-    dropped = set(range(20, 24))  # 0.4 s unseen: within max_coast
+    dropped = set(range(20, 23))  # 0.3 s unseen: within max_coast
     _, reports = run(lambda t: np.array([[1.0 * t, 0.0]]), steps=30, drop=lambda k, i: k in dropped)
     assert all(len(r) == 1 and r.ids[0] == 0 for r in reports)
-    assert all(r.measurement[0] == -1 for r in reports[20:24])
-    assert np.allclose(reports[23].positions[0], [2.3, 0.0], atol=0.15)  # predicted along its velocity
+    assert all(r.measurement[0] == -1 for r in reports[20:23])
+    assert np.allclose(reports[22].positions[0], [2.2, 0.0], atol=0.15)  # predicted along its velocity
     tracker, reports = run(lambda t: np.array([[1.0 * t, 0.0]]), steps=30, drop=lambda k, i: k >= 15)
     assert len(reports[-1]) == 0 and len(tracker) == 0
 
@@ -125,3 +125,14 @@ def test_a_covariance_long_along_a_wall_leaves_the_velocity_along_it_unknown():
     assert plain.moving[0]
     with pytest.raises(ValueError, match="symmetric and positive definite"):
         tracker.update(2.5, np.array([[0.0, 3.0]]), np.array([[[1.0, 2.0], [0.0, 1.0]]]))
+
+
+def test_two_tracks_of_one_object_merge_and_two_objects_passing_do_not():
+    """A walker's two legs a step apart, moving alike, become one track; people passing each other stay two."""
+    def legs(t):  # two measurements 0.45 m apart along the way, both at 1 m/s
+        return np.array([[1.0 * t, 0.0], [1.0 * t + 0.45, 0.05]])
+
+    _, reports = run(legs, steps=20, noise=0.02)
+    assert reports[-1].confirmed.sum() == 1  # the other leg keeps starting tentative tracks
+    _, reports = run(legs, steps=20, noise=0.02, config=TrackConfig(merge_distance=0.0))
+    assert reports[-1].confirmed.sum() == 2
