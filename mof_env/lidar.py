@@ -242,11 +242,12 @@ class Lidar:
         )
         static, dynamic, hit = caster.cast(pose, indexed, with_ids=True)
         assert hit is not None
-        directions = caster.directions(pose[2])
-        return static, dynamic, *hit_surfaces(
-            np.array(pose[:2], dtype=float), directions, static, dynamic, hit, shapes.circle_centres,
+        surfaces = hit_surfaces_loop if COMPILED else hit_surfaces_arrays
+        cosine, kind = surfaces(
+            float(pose[0]), float(pose[1]), caster.directions(pose[2]), static, dynamic, hit, shapes.circle_centres,
             shapes.circle_radii, shapes.circle_persons(), wraps,
         )
+        return static, dynamic, np.arccos(cosine), kind
 
     def _finished(
         self, stamp: float, pose: Pose, static: np.ndarray, dynamic: np.ndarray, rng: np.random.Generator,
@@ -268,17 +269,21 @@ class Lidar:
         return Scan(stamp, ranges, c.angle_min, self._angle_increment, c.range_min, c.range_max, pose, time_increment)
 
 
-def hit_surfaces(
-    origin: np.ndarray, directions: np.ndarray, static: np.ndarray, dynamic: np.ndarray, hit: np.ndarray,
+def hit_surfaces_arrays(
+    ox: float, oy: float, directions: np.ndarray, static: np.ndarray, dynamic: np.ndarray, hit: np.ndarray,
     circle_centres: np.ndarray, circle_radii: np.ndarray, circle_persons: np.ndarray, wraps: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per beam, the incidence angle (rad) on the surface hit and its kind (``WALL``, ``OBSTACLE``, ``PERSON``).
+    """Per beam, the cosine of the incidence angle on the surface hit and its kind (``WALL``, ``OBSTACLE``,
+    ``PERSON``), with whole-array operations.
 
-    ``hit``: the index of the circle hit (>= 0), of a box (<= -2), or -1.
-    On a circle the incidence is exact, from its normal at the hit point; on
-    walls and box faces it comes from the direction to the nearer of the two
-    neighbouring hit points (exact on a straight surface; ``wraps``: the
-    first and last beams are neighbours). A beam hitting nothing gets 0.
+    The sensor sits at (``ox``, ``oy``); ``directions`` (2, n) are the beams
+    in the map; ``hit``: the index of the circle hit (>= 0), of a box (<= -2),
+    or -1; ``circle_persons``: per circle, whether it is a person's (empty:
+    none is). On a circle the incidence is exact, from its normal at the hit
+    point; on walls and box faces it comes from the direction to the nearer
+    of the two neighbouring hit points (exact on a straight surface;
+    ``wraps``: the first and last beams are neighbours). A beam hitting
+    nothing, or alone on its surface, gets cosine 1.
     """
     moving = dynamic < static
     r = np.where(moving, dynamic, static)
@@ -287,32 +292,73 @@ def hit_surfaces(
     circle = np.where(on_circle, hit, 0)
     if circle_persons.shape[0]:
         kind = np.where(on_circle & circle_persons[circle], PERSON, kind)
-    finite = np.isfinite(r)
-    points = origin[:, None] + directions * np.where(finite, r, np.nan)  # (2, n)
-    sine = _along_surface(points, directions, wraps)
-    incidence = np.arcsin(np.minimum(sine, 1.0))
+    reach = np.where(np.isfinite(r), r, np.nan)
+    px, py = ox + directions[0] * reach, oy + directions[1] * reach
+    cosine = _across_surface(px, py, directions, wraps)
     if on_circle.any():
         beams = np.flatnonzero(on_circle)
         ids = hit[beams]
-        normal = (points[:, beams] - circle_centres[ids].T) / circle_radii[ids]
-        cosine = -(normal[0] * directions[0, beams] + normal[1] * directions[1, beams])
-        incidence[beams] = np.arccos(np.clip(cosine, 0.0, 1.0))
-    return incidence, kind
+        nx = (px[beams] - circle_centres[ids, 0]) / circle_radii[ids]
+        ny = (py[beams] - circle_centres[ids, 1]) / circle_radii[ids]
+        cosine[beams] = np.clip(-(nx * directions[0, beams] + ny * directions[1, beams]), 0.0, 1.0)
+    return cosine, kind
 
 
-def _along_surface(points: np.ndarray, directions: np.ndarray, wraps: bool) -> np.ndarray:
-    """|sin(incidence)| per beam: the beam's component along the segment to its nearer neighbouring hit point."""
-    pad = points[:, -1:] if wraps else np.full((2, 1), np.nan)
-    before = np.concatenate((pad, points[:, :-1]), axis=1) - points
-    pad = points[:, :1] if wraps else np.full((2, 1), np.nan)
-    after = np.concatenate((points[:, 1:], pad), axis=1) - points
-    d_before, d_after = np.hypot(before[0], before[1]), np.hypot(after[0], after[1])
+def _across_surface(px: np.ndarray, py: np.ndarray, directions: np.ndarray, wraps: bool) -> np.ndarray:
+    """|cos(incidence)| per beam: the beam's component across the segment to its nearer neighbouring hit point."""
+    none = np.full(1, np.nan)
+    bx = np.concatenate((px[-1:] if wraps else none, px[:-1])) - px
+    by = np.concatenate((py[-1:] if wraps else none, py[:-1])) - py
+    ax = np.concatenate((px[1:], px[:1] if wraps else none)) - px
+    ay = np.concatenate((py[1:], py[:1] if wraps else none)) - py
+    d_before, d_after = np.sqrt(bx * bx + by * by), np.sqrt(ax * ax + ay * ay)
     use_after = (d_after < d_before) | np.isnan(d_before)  # NaN: no hit point on that side
-    tangent = np.where(use_after, after, before)
+    tx, ty = np.where(use_after, ax, bx), np.where(use_after, ay, by)
     length = np.where(use_after, d_after, d_before)
     with np.errstate(invalid="ignore", divide="ignore"):
-        sine = np.abs(tangent[0] * directions[0] + tangent[1] * directions[1]) / length
-    return np.where(np.isfinite(sine), sine, 0.0)
+        cosine = np.abs(tx * directions[1] - ty * directions[0]) / length
+    return np.where(np.isfinite(cosine), np.minimum(cosine, 1.0), 1.0)
+
+
+@njit
+def hit_surfaces_loop(
+    ox: float, oy: float, directions: np.ndarray, static: np.ndarray, dynamic: np.ndarray, hit: np.ndarray,
+    circle_centres: np.ndarray, circle_radii: np.ndarray, circle_persons: np.ndarray, wraps: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hit_surfaces_arrays` as loops over the beams (what numba compiles)."""
+    n = static.shape[0]
+    px, py = np.empty(n), np.empty(n)
+    for i in range(n):
+        r = dynamic[i] if dynamic[i] < static[i] else static[i]
+        reach = r if np.isfinite(r) else np.nan
+        px[i], py[i] = ox + directions[0, i] * reach, oy + directions[1, i] * reach
+    cosine, kind = np.empty(n), np.empty(n, dtype=np.intp)
+    for i in range(n):
+        ex, ey = directions[0, i], directions[1, i]
+        moving = dynamic[i] < static[i]
+        kind[i] = OBSTACLE if moving else WALL
+        if moving and hit[i] >= 0:
+            k = hit[i]
+            if circle_persons.shape[0] > 0 and circle_persons[k]:
+                kind[i] = PERSON
+            nx = (px[i] - circle_centres[k, 0]) / circle_radii[k]
+            ny = (py[i] - circle_centres[k, 1]) / circle_radii[k]
+            cosine[i] = min(max(-(nx * ex + ny * ey), 0.0), 1.0)
+            continue
+        before = i - 1 if i > 0 else (n - 1 if wraps else -1)
+        after = i + 1 if i < n - 1 else (0 if wraps else -1)
+        bx = px[before] - px[i] if before >= 0 else np.nan
+        by = py[before] - py[i] if before >= 0 else np.nan
+        ax = px[after] - px[i] if after >= 0 else np.nan
+        ay = py[after] - py[i] if after >= 0 else np.nan
+        d_before, d_after = math.sqrt(bx * bx + by * by), math.sqrt(ax * ax + ay * ay)
+        if d_after < d_before or np.isnan(d_before):
+            tx, ty, length = ax, ay, d_after
+        else:
+            tx, ty, length = bx, by, d_before
+        c = abs(tx * ey - ty * ex) / length if length > 0.0 else np.nan
+        cosine[i] = min(c, 1.0) if np.isfinite(c) else 1.0
+    return cosine, kind
 
 
 @dataclass(eq=False)
@@ -378,5 +424,5 @@ def finish_ranges_loop(
 
 __all__ = [
     "LIDAR_MODELS", "Lidar", "LidarConfig", "LidarModel", "OBSTACLE", "PERSON", "Scan", "Sweep", "WALL",
-    "finish_ranges_arrays", "finish_ranges_loop", "hit_surfaces",
+    "finish_ranges_arrays", "finish_ranges_loop", "hit_surfaces_arrays", "hit_surfaces_loop",
 ]

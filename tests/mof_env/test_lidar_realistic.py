@@ -10,10 +10,10 @@ import pytest
 import mof_env  # noqa: F401  (registers the ids)
 from benchmarks.lidar_statistics import leg_returns, scan_statistics, simulated_scans, topic_rows
 from mof_env.behaviours import Straight
-from mof_env.lidar import OBSTACLE, PERSON, WALL, Lidar, LidarConfig, hit_surfaces
+from mof_env.lidar import OBSTACLE, PERSON, WALL, Lidar, LidarConfig, hit_surfaces_arrays, hit_surfaces_loop
 from mof_env.lidar_faults import SURFACES, LidarFaults, SceneSurfaces
 from mof_env.maps import StaticMap
-from mof_env.obstacles import ObstacleSpec, Obstacles
+from mof_env.obstacles import DynamicShapes, ObstacleSpec, Obstacles
 from mof_env.raycasting import RayCaster
 from tests.conftest import real_scan
 
@@ -33,25 +33,45 @@ def standing(x, y, shape="circle", radius=None):
     return ObstacleSpec(Straight((x, y), (0.0, 0.0), 0.0, 1.0), shape=shape, radius=radius)
 
 
-def test_incidence_on_walls_and_circles_is_the_geometry_s():
+def _surfaces(surfaces, shapes, pose=ORIGIN, room=ROOM, n_beams=360):
+    """Cosines of incidence and kinds per beam, from the ray casting of ``shapes`` seen at ``pose``."""
+    caster = RayCaster(room, LidarConfig(n_beams=n_beams).angles, 8.0)
+    cut = shapes.cut_at(0.3)
+    indexed = DynamicShapes(cut.circle_centres, cut.circle_radii, np.arange(len(cut.circle_radii)), cut.box_centres,
+                            cut.box_headings, cut.box_half_sizes, -2 - np.arange(len(cut.box_ids)))
+    static, dynamic, hit = caster.cast(pose, indexed, with_ids=True)
+    cosine, kind = surfaces(pose[0], pose[1], caster.directions(pose[2]), static, dynamic, hit, cut.circle_centres,
+                            cut.circle_radii, cut.circle_persons(), True)
+    return static, dynamic, cosine, kind
+
+
+@pytest.mark.parametrize("surfaces", [hit_surfaces_arrays, hit_surfaces_loop])
+def test_incidence_on_walls_and_circles_is_the_geometry_s(surfaces):
     angles = LidarConfig().angles
-    caster = RayCaster(ROOM, angles, 8.0)
-    shapes = shapes_of([standing(2.0, 0.0, radius=0.5)]).cut_at(0.3)
-    indexed = type(shapes)(shapes.circle_centres, shapes.circle_radii, np.arange(1), shapes.box_centres,
-                           shapes.box_headings, shapes.box_half_sizes, shapes.box_ids)
-    static, dynamic, hit = caster.cast(ORIGIN, indexed, with_ids=True)
-    incidence, kind = hit_surfaces(np.zeros(2), caster.directions(0.0), static, dynamic, hit, shapes.circle_centres,
-                                   shapes.circle_radii, np.zeros(1, dtype=bool), wraps=True)
+    static, dynamic, cosine, kind = _surfaces(surfaces, shapes_of([standing(2.0, 0.0, radius=0.5)]))
     on_disc = dynamic < static
     # The disc: a beam at angle a passes 2 sin(a) from its centre, so sin(incidence) = 2 sin(a) / 0.5.
-    expected = np.arcsin(np.clip(2.0 * np.sin(angles[on_disc]) / 0.5, -1, 1))
-    np.testing.assert_allclose(incidence[on_disc], np.abs(expected), atol=1e-9)
+    expected = np.sqrt(np.clip(1.0 - (2.0 * np.sin(angles[on_disc]) / 0.5) ** 2, 0.0, 1.0))
+    np.testing.assert_allclose(cosine[on_disc], expected, atol=1e-9)
     assert (kind[on_disc] == OBSTACLE).all() and (kind[~on_disc] == WALL).all()
     # The walls of the square: incidence |a| on x = 3, away from the corners (where neighbours share no wall).
     wall = ~on_disc & (np.abs(angles) < math.radians(40)) & (np.abs(angles) > math.radians(20))
-    np.testing.assert_allclose(incidence[wall], np.abs(angles[wall]), atol=1e-9)
+    np.testing.assert_allclose(cosine[wall], np.cos(angles[wall]), atol=1e-9)
     behind = np.abs(np.abs(angles) - math.pi) < math.radians(40)
-    np.testing.assert_allclose(incidence[behind], np.pi - np.abs(angles[behind]), atol=1e-9)
+    np.testing.assert_allclose(cosine[behind], np.abs(np.cos(angles[behind])), atol=1e-9)
+
+
+def test_the_compiled_and_the_array_surfaces_agree_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        specs = [standing(*rng.uniform(-2.0, 2.0, 2), shape=str(rng.choice(["circle", "box", "person"])))
+                 for _ in range(4)]
+        shapes = shapes_of(specs)
+        pose = (float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-3, 3)))
+        arrays = _surfaces(hit_surfaces_arrays, shapes, pose)
+        loop = _surfaces(hit_surfaces_loop, shapes, pose)
+        for a, b in zip(arrays, loop):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_legs_are_persons_surfaces():
