@@ -22,10 +22,10 @@ One scan at a time, :class:`TrackLayer`
    which tracks move faster than their uncertainty.
 
 A segment's width is the distance between its first and last return; its
-centre is that of a circle (radius half its width, at least ``leg_radius``
-and at most ``radius_max``) whose visible arc has the returns' mean as its
-centroid, for legs and for segments that bulge toward the sensor as a circle
-does; a flat segment's centre is its returns' mean.
+centre is that of a circle (the radius its angular extent gives, at most
+``radius_max``) whose visible arc has the returns' mean as its centroid, for
+legs and for segments that bulge toward the sensor as a circle does; a flat
+segment's centre is its returns' mean.
 """
 
 from __future__ import annotations
@@ -69,7 +69,6 @@ class TrackLayerConfig:
     """Pair leg-sized segments into persons (a lidar at leg height)."""
     leg_width: float = 0.25
     """Segments up to this wide are legs."""
-    leg_radius: float = 0.06
     radius_max: float = 0.6
     """The largest radius the circle model of a segment's centre may assume."""
     pair_distance: float = 0.8
@@ -84,6 +83,10 @@ class TrackLayerConfig:
     """Uncertainty (m) along a flat segment whose end is hidden (next to a nearer return, a beam without
     one, or the edge of the view): its visible extent, and so its centre, slides along it as the hiding
     thing or the sensor moves, while its position across stays known."""
+    moving_guard: float = 0.5
+    """A segment whose returns' mean lies this close (m) to where a moving track is predicted is that
+    track's object: it is not static structure, and its returns do not build the static memory (a slow,
+    wide object would otherwise hit the same cells for seconds)."""
     tracks: TrackConfig = field(default_factory=TrackConfig)
     static: StaticMemoryConfig | None = field(default_factory=StaticMemoryConfig)
     """The static memory (``None``: off)."""
@@ -96,9 +99,9 @@ class TrackLayerConfig:
         check_number("track_layer.max_width", self.max_width, 0.0, 100.0, low_open=True)
         check_bool("track_layer.pair_legs", self.pair_legs)
         check_number("track_layer.leg_width", self.leg_width, 0.0, self.max_width, low_open=True)
-        check_number("track_layer.leg_radius", self.leg_radius, 0.0, 1.0)
-        check_number("track_layer.radius_max", self.radius_max, self.leg_radius, 10.0)
+        check_number("track_layer.radius_max", self.radius_max, 0.0, 10.0)
         check_number("track_layer.pair_distance", self.pair_distance, 0.0, 10.0)
+        check_number("track_layer.moving_guard", self.moving_guard, 0.0, 10.0)
         for name in ("leg_noise", "person_noise", "object_noise", "occluded_noise"):
             check_number(f"track_layer.{name}", getattr(self, name), 0.0, 10.0, low_open=True)
         if not isinstance(self.tracks, TrackConfig):
@@ -189,8 +192,6 @@ class TrackLayer:
         if motion is not None:  # each return where the sensor was when its beam was taken
             points = _swept(points, motion, time_increment * beam)
         returns = points @ rotation.T + (x, y) if memory is not None else points
-        if memory is not None:
-            memory.update(stamp, (x, y), returns)
         config = self.config
         if self.geometry.sees_360:  # start the circle at its widest gap, which no segment spans
             beam, points, returns = _from_widest_gap(beam, points, returns, self.geometry.n_points)
@@ -203,11 +204,15 @@ class TrackLayer:
         width = np.hypot(*(points[last] - points[first]).T)
         keep = (size >= config.min_beams) & (width <= config.max_width)
         if memory is not None:
-            candidate = keep[labels]
+            # what a moving track is about to meet is its object: it neither builds nor meets the static memory
+            guarded = self._guarded(stamp, mean @ rotation.T + (x, y))
+            memory.update(stamp, (x, y), returns[~guarded[labels]])
+            candidate = (keep & ~guarded)[labels]
             static = np.bincount(labels[candidate], weights=memory.static(returns[candidate]), minlength=count)
-            keep &= static < memory.config.static_share * size
+            keep &= guarded | (static < memory.config.static_share * size)
         mean, closest = mean[keep], closest[keep]
-        radius = np.clip(0.5 * width[keep], self.config.leg_radius, self.config.radius_max)
+        spanned = (beam[last[keep]] - beam[first[keep]]) % self.geometry.n_points + 1  # beams, dropouts too
+        radius = _circle_radii(mean, spanned, abs(self.geometry.angle_increment), self.config.radius_max)
         round_ = (width[keep] <= self.config.leg_width) | _bulges(mean, points[first[keep]], points[last[keep]])
         centres = _circle_centres(mean, np.where(round_, radius, 0.0)) @ rotation.T + (x, y)
         ends = np.stack((beam[first[keep]], beam[last[keep]]), axis=1)
@@ -228,6 +233,15 @@ class TrackLayer:
         dx, dy = (pose[0] - last_pose[0]) / dt, (pose[1] - last_pose[1]) / dt
         turn = math.remainder(pose[2] - last_pose[2], math.tau) / dt
         return np.array([c * dx + s * dy, -s * dx + c * dy, turn])
+
+    def _guarded(self, stamp: float, centroids: np.ndarray) -> np.ndarray:
+        """Whether each segment's centroid (world frame) lies within ``moving_guard`` of where a moving
+        track is predicted at ``stamp``."""
+        ahead = self.tracker.moving_at(stamp)
+        if not len(ahead) or not len(centroids) or self.config.moving_guard <= 0:
+            return np.zeros(len(centroids), dtype=bool)
+        d = np.hypot(*(centroids[:, None, :] - ahead[None, :, :]).transpose(2, 0, 1))
+        return d.min(axis=1) <= self.config.moving_guard
 
     def _hidden(self, end: np.ndarray, step: int, r: np.ndarray) -> np.ndarray:
         """Whether the beam beyond each segment end (``step`` -1: before the first, 1: after the last)
@@ -382,6 +396,19 @@ def _bulges(centroids: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.nd
 
     towards_sensor = np.sign(side(np.zeros((1, 2))))
     return side(centroids) * towards_sensor >= ROUND * width
+
+
+def _circle_radii(centroids: np.ndarray, beams: np.ndarray, step: float, radius_max: float) -> np.ndarray:
+    """Radii of the circles whose visible arcs span ``beams`` beams ``step`` rad apart, centroids at ``centroids``.
+
+    A circle of radius R at distance D subtends a half angle p with sin p = R / D; the beams that hit it
+    span about one gap less than it, so p = beams * step / 2 (the bank's circle model).
+    """
+    sin_p = np.sin(np.minimum(0.5 * step * beams, 0.5 * math.pi - 1e-6))
+    t = np.arccos(sin_p)
+    shortfall = 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
+    distance = np.hypot(centroids[:, 0], centroids[:, 1]) / (1.0 - shortfall)
+    return np.minimum(distance * sin_p, radius_max)
 
 
 def _circle_centres(centroids: np.ndarray, radius: np.ndarray) -> np.ndarray:

@@ -116,9 +116,17 @@ class Tracker:
         self._ids = np.zeros(0, dtype=np.int64)
         self._hits = np.zeros(0, dtype=np.int64)
         self._last_seen = np.zeros(0)
+        self._moving = np.zeros(0, dtype=bool)
 
     def __len__(self) -> int:
         return int(self._ids.shape[0])
+
+    def moving_at(self, stamp: float) -> np.ndarray:
+        """Where the tracks that moved at the last update are at ``stamp`` (M, 2), at constant velocity."""
+        if self.stamp is None:
+            return np.zeros((0, 2))
+        x = self._x[self._moving]
+        return x[:, :2] + x[:, 2:] * (stamp - self.stamp)
 
     def update(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None = None,
                delays: np.ndarray | None = None) -> TrackArray:
@@ -270,6 +278,7 @@ class Tracker:
         speed_var = np.einsum("ti,tij,tj->t", direction, velocity_cov, direction)
         confirmed = self._hits >= self.config.confirm_hits
         moving = confirmed & (speed > self.config.min_speed) & (speed > self.config.moving_sigmas * np.sqrt(speed_var))
+        self._moving = moving
         return TrackArray(
             stamp=float(self.stamp), ids=self._ids.copy(), positions=self._x[:, :2].copy(),
             velocities=velocities.copy(), position_covariances=self._p[:, :2, :2].copy(),
