@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from detector.compile import njit
 from detector.validation import check_number
 
 SIDES = np.array([1.0, -1.0])
@@ -100,43 +101,64 @@ class Gait:
 
     def update(self, dt: float, positions: np.ndarray, velocities: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """Advance the gait by ``dt`` seconds to the bodies' new state (world frame); returns ``feet``."""
-        config = self.config
-        positions = np.asarray(positions, dtype=float).reshape(self.n, 2)
-        velocities = np.asarray(velocities, dtype=float).reshape(self.n, 2)
-        headings = np.asarray(headings, dtype=float).reshape(self.n)
-        speed = np.hypot(velocities[:, 0], velocities[:, 1])
-        walking = speed >= config.stop_speed
-        under_body = _beside(positions, headings, config.hip_width)
-        astray = np.hypot(*(self.feet - under_body).transpose(2, 0, 1)).max(axis=1) > config.restep_distance
-        stepping = walking | astray | ~self.planted.all(axis=1)
-        stride_rate = config.cadence(np.where(walking, speed, config.restep_speed)) / 120.0  # two steps a stride
-        self.phase = np.where(stepping, (self.phase + dt * stride_rate) % 1.0, self.phase)
-        # A foot lands half a stance ahead of where the body will be at touchdown; standing, under the body.
-        ahead = np.where(walking, 1.0, 0.0)[:, None] * velocities / stride_rate[:, None]
-        self._move_legs(stepping, under_body, ahead)
+        c = self.config
+        step_feet(
+            dt, np.asarray(positions, dtype=float).reshape(self.n, 2),
+            np.asarray(velocities, dtype=float).reshape(self.n, 2), np.asarray(headings, dtype=float).reshape(self.n),
+            c.hip_width, c.walk_ratio, c.stance_fraction, c.stop_speed, c.restep_distance, c.restep_speed,
+            self.feet, self.planted, self.phase, self._lift, self._target,
+        )
         return self.feet
 
-    def _move_legs(self, stepping: np.ndarray, under_body: np.ndarray, ahead: np.ndarray) -> None:
-        """Lift, carry or land both legs of everyone; ``ahead`` is each body's travel over one stride (m)."""
-        swing = self.config.swing_fraction
-        progress = ((self.phase[:, None] + _LEG_PHASES) % 1.0) / swing  # (n, 2), in [0, 1) while swinging
-        in_swing = stepping[:, None] & (progress < 1.0)
-        lifted = in_swing & self.planted
-        self._lift[lifted] = self.feet[lifted]
-        # Touchdown comes after the rest of the swing; the body then has half a stance to reach the foot.
-        done = np.minimum(progress, 1.0)
-        lead = (1.0 - done) * swing + 0.5 * self.config.stance_fraction
-        self._target[in_swing] = (under_body + lead[:, :, None] * ahead[:, None, :])[in_swing]
-        ease = (0.5 - 0.5 * np.cos(math.pi * done))[:, :, None]
-        carried = self._lift + ease * (self._target - self._lift)
-        self.feet[in_swing] = carried[in_swing]
-        landed = ~in_swing & ~self.planted
-        self.feet[landed] = self._target[landed]
-        self.planted = ~in_swing
 
-
-_LEG_PHASES = np.array([0.0, 0.5])
-"""Each leg's gait phase ahead of the left leg's (a cycle = 1)."""
+@njit
+def step_feet(
+    dt: float, positions: np.ndarray, velocities: np.ndarray, headings: np.ndarray, hip_width: float,
+    walk_ratio: float, stance_fraction: float, stop_speed: float, restep_distance: float, restep_speed: float,
+    feet: np.ndarray, planted: np.ndarray, phase: np.ndarray, lift: np.ndarray, target: np.ndarray,
+) -> None:
+    """One step of ``dt`` s of everyone's gait, person by person: ``feet``, ``planted``, ``phase`` (the left leg's)
+    and each leg's lift-off and touchdown points (``lift``, ``target``) updated in place."""
+    swing = 1.0 - stance_fraction
+    under = np.empty((2, 2))
+    for i in range(positions.shape[0]):
+        vx, vy = velocities[i, 0], velocities[i, 1]
+        speed = math.sqrt(vx * vx + vy * vy)
+        walking = speed >= stop_speed
+        left_x, left_y = -math.sin(headings[i]), math.cos(headings[i])
+        astray = False
+        for leg in range(2):
+            offset = 0.5 * hip_width * (1.0 if leg == 0 else -1.0)
+            under[leg, 0] = positions[i, 0] + offset * left_x
+            under[leg, 1] = positions[i, 1] + offset * left_y
+            dx, dy = feet[i, leg, 0] - under[leg, 0], feet[i, leg, 1] - under[leg, 1]
+            astray = astray or math.sqrt(dx * dx + dy * dy) > restep_distance
+        stepping = walking or astray or not (planted[i, 0] and planted[i, 1])
+        if not stepping:
+            continue
+        # Two steps a stride; corrective steps of a standing person at the cadence of restep_speed.
+        stride_rate = math.sqrt(60.0 * (speed if walking else restep_speed) / walk_ratio) / 120.0
+        phase[i] = (phase[i] + dt * stride_rate) % 1.0
+        # A foot lands half a stance ahead of where the body will be at touchdown; standing, under the body.
+        ahead_x = vx / stride_rate if walking else 0.0
+        ahead_y = vy / stride_rate if walking else 0.0
+        for leg in range(2):
+            progress = ((phase[i] + 0.5 * leg) % 1.0) / swing  # in [0, 1) while swinging
+            if progress < 1.0:
+                if planted[i, leg]:
+                    lift[i, leg, 0], lift[i, leg, 1] = feet[i, leg, 0], feet[i, leg, 1]
+                # Touchdown comes after the rest of the swing; the body then has half a stance to reach the foot.
+                lead = (1.0 - progress) * swing + 0.5 * stance_fraction
+                target[i, leg, 0] = under[leg, 0] + lead * ahead_x
+                target[i, leg, 1] = under[leg, 1] + lead * ahead_y
+                ease = 0.5 - 0.5 * math.cos(math.pi * progress)
+                for k in range(2):
+                    feet[i, leg, k] = lift[i, leg, k] + ease * (target[i, leg, k] - lift[i, leg, k])
+                planted[i, leg] = False
+            else:
+                if not planted[i, leg]:  # touchdown
+                    feet[i, leg, 0], feet[i, leg, 1] = target[i, leg, 0], target[i, leg, 1]
+                planted[i, leg] = True
 
 
 def _beside(positions: np.ndarray, headings: np.ndarray, hip_width: float) -> np.ndarray:
@@ -145,4 +167,4 @@ def _beside(positions: np.ndarray, headings: np.ndarray, hip_width: float) -> np
     return positions[:, None, :] + 0.5 * hip_width * SIDES[None, :, None] * left[:, None, :]
 
 
-__all__ = ["Gait", "GaitConfig", "SIDES"]
+__all__ = ["Gait", "GaitConfig", "SIDES", "step_feet"]

@@ -28,6 +28,7 @@ from typing import Literal
 import numpy as np
 from scipy.special import ndtr
 
+from detector.compile import COMPILED, njit
 from detector.validation import check_choice, check_number
 
 NoReturn = Literal["inf", "nan", "zero", "max"]
@@ -156,21 +157,55 @@ def _mixed_returns(r: np.ndarray, detected: np.ndarray, faults: LidarFaults,
     """At each edge, the farther beam reports a range between both sides (detected as the near one is)."""
     if faults.mixed_probability == 0 or r.size < 2:
         return r, detected
-    near, far = np.minimum(r[:-1], r[1:]), np.maximum(r[:-1], r[1:])
-    with np.errstate(invalid="ignore"):
-        edge = np.isfinite(near) & (far - near > faults.edge_jump)
-    edge &= rng.random(edge.shape) < faults.mixed_probability
-    second_is_far = r[1:] >= r[:-1]
-    far_index = np.where(second_is_far, np.arange(1, r.size), np.arange(r.size - 1))[edge]
-    near_index = np.where(second_is_far, np.arange(r.size - 1), np.arange(1, r.size))[edge]
-    background = np.where(np.isfinite(far[edge]), far[edge], near[edge] + 2.0 * faults.edge_jump)
+    chance = rng.random(r.size - 1)
+    edges = mixed_edges_loop if COMPILED else mixed_edges_arrays
+    far_index, near_index, near, background = edges(r, chance, faults.mixed_probability, faults.edge_jump)
     out, seen = r.copy(), detected.copy()
-    out[far_index] = near[edge] + rng.random(far_index.size) * (background - near[edge])
+    out[far_index] = near + rng.random(far_index.size) * (background - near)
     seen[far_index] = detected[near_index]
     return out, seen
 
 
+def mixed_edges_arrays(
+    r: np.ndarray, chance: np.ndarray, probability: float, jump: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The edges whose farther beam reports a mixed return (``chance`` below ``probability``, one draw per pair of
+    neighbours): the farther and the nearer beam's indices, the near range and the background's (the far range, or
+    twice ``jump`` behind the edge where nothing is behind it)."""
+    near, far = np.minimum(r[:-1], r[1:]), np.maximum(r[:-1], r[1:])
+    with np.errstate(invalid="ignore"):
+        edge = np.isfinite(near) & (far - near > jump) & (chance < probability)
+    second_is_far = r[1:] >= r[:-1]
+    pairs = np.arange(r.size - 1)
+    far_index = np.where(second_is_far, pairs + 1, pairs)[edge]
+    near_index = np.where(second_is_far, pairs, pairs + 1)[edge]
+    near, far = near[edge], far[edge]
+    return far_index, near_index, near, np.where(np.isfinite(far), far, near + 2.0 * jump)
+
+
+@njit
+def mixed_edges_loop(
+    r: np.ndarray, chance: np.ndarray, probability: float, jump: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`mixed_edges_arrays` as one loop over the pairs of neighbouring beams (what numba compiles)."""
+    n = r.shape[0] - 1
+    far_index, near_index = np.empty(n, dtype=np.intp), np.empty(n, dtype=np.intp)
+    near, background = np.empty(n), np.empty(n)
+    count = 0
+    for i in range(n):
+        a, b = r[i], r[i + 1]
+        if np.isnan(a) or np.isnan(b):  # np.minimum's NaN: never an edge
+            continue
+        low, high = (a, b) if a <= b else (b, a)
+        if np.isfinite(low) and high - low > jump and chance[i] < probability:
+            far_index[count], near_index[count] = (i + 1, i) if b >= a else (i, i + 1)
+            near[count] = low
+            background[count] = high if np.isfinite(high) else low + 2.0 * jump
+            count += 1
+    return far_index[:count], near_index[:count], near[:count], background[:count]
+
+
 __all__ = [
     "LidarFaults", "NO_RETURN_CODES", "SURFACES", "SURFACE_KINDS", "SceneSurfaces", "Surface", "apply_faults",
-    "no_return_value", "surface",
+    "mixed_edges_arrays", "mixed_edges_loop", "no_return_value", "surface",
 ]

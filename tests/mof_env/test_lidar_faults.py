@@ -85,3 +85,18 @@ def test_dropouts_match_the_probability_over_many_beams():
 def test_bad_settings_name_the_field_and_the_valid_values(make, fragment):
     with pytest.raises(ValueError, match=fragment):
         make()
+
+
+def test_the_compiled_and_the_array_edge_finders_agree_bit_for_bit():
+    from mof_env.lidar_faults import mixed_edges_arrays, mixed_edges_loop
+
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        r = np.where(rng.random(360) < 0.1, np.inf, rng.uniform(0.1, 9.0, 360))
+        r[rng.random(360) < 0.3] = 2.0
+        r[rng.random(360) < 0.02] = np.nan
+        chance = rng.random(359)
+        arrays, loop = mixed_edges_arrays(r, chance, 0.5, 0.3), mixed_edges_loop(r, chance, 0.5, 0.3)
+        assert len(arrays[0]) > 10
+        for a, b in zip(arrays, loop):
+            np.testing.assert_array_equal(a, b)
