@@ -21,7 +21,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from detector.validation import check_int, check_number
-from mof_env.behaviours import MAX_SPEED, check_range, free_points
+from mof_env.behaviours import MAX_PAUSE, MAX_SPEED, check_range, free_points
 from mof_env.maps import StaticMap, load_ros_map
 from mof_env.obstacles import TORSO_RADIUS
 from mof_env.scenarios import Layout
@@ -125,6 +125,8 @@ class OfficePeopleParams:
     """(min, max) people per group."""
     speed: tuple[float, float] = (0.8, 1.3)
     """(min, max) walking speed (m/s, in (0, 10]) drawn per walker; a single number is a fixed speed."""
+    pause: tuple[float, float] = (5.0, 30.0)
+    """(min, max) time (s, in [0, 3600]) a walker stays in a room before walking back, drawn per walker."""
     inattentive_share: float = 0.0
     """Share of the people (0..1) who never notice the robot; 1: the blind crowd, a stress test."""
     reaction_time: float = 0.5
@@ -142,6 +144,7 @@ class OfficePeopleParams:
         object.__setattr__(self, "group_size", (int(self.group_size[0]), int(self.group_size[1])))
         object.__setattr__(self, "speed", check_range("scenario_params.speed", self.speed, 0.0, MAX_SPEED,
                                                       low_open=True))
+        object.__setattr__(self, "pause", check_range("scenario_params.pause", self.pause, 0.0, MAX_PAUSE))
         check_number("scenario_params.inattentive_share", self.inattentive_share, 0.0, 1.0)
         check_number("scenario_params.reaction_time", self.reaction_time, 0.0, 10.0)
         check_number("scenario_params.attention_distance", self.attention_distance, 0.0, 100.0, low_open=True)
@@ -205,18 +208,20 @@ class OfficePeople:
         start = free_points(rng, room_interior(first), static_map, margin, 1)[0]
         goal = free_points(rng, room_interior(second), static_map, margin, 1)[0]
         taken = [start, goal]
-        routes, speeds, facing = [], [], []
+        routes, speeds, pauses, facing = [], [], [], []
         for _ in range(params.n_walkers):
             room_a, room_b = (names[i] for i in rng.choice(len(names), size=2, replace=False))
             route = self._walker(rng, static_map, room_a, room_b, taken)
             routes.append(route)
             speeds.append(float(rng.uniform(*params.speed)))
+            pauses.append(float(rng.uniform(*params.pause)))
             facing.append(math.atan2(route[1][1] - route[0][1], route[1][0] - route[0][0]))
         for _ in range(params.n_groups):
             size = int(rng.integers(params.group_size[0], params.group_size[1] + 1))
             for member in self._group(rng, static_map, size, taken):
                 routes.append(((float(member[0]), float(member[1])),))
                 speeds.append(float(rng.uniform(*params.speed)))
+                pauses.append(0.0)
                 facing.append(float(member[2]))
         count = len(routes)
         if count == 0:
@@ -226,7 +231,7 @@ class OfficePeople:
         attentive[rng.permutation(count)[:round(params.inattentive_share * count)]] = False
         crowd = SocialCrowdSpec(
             starts=tuple(r[0] for r in routes), goals=tuple(r[-1] for r in routes), routes=tuple(routes),
-            speeds=tuple(speeds), attentive=tuple(bool(a) for a in attentive), facing=tuple(facing),
+            speeds=tuple(speeds), pauses=tuple(pauses), attentive=tuple(bool(a) for a in attentive), facing=tuple(facing),
             reaction_time=params.reaction_time, attention_distance=params.attention_distance,
             preferred_speed=max(speeds), time_horizon=2.0, time_horizon_obst=0.5, neighbor_dist=5.0,
         )

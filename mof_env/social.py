@@ -26,13 +26,17 @@ WAYPOINT_REACH = 0.4
 """A walker heads for the next point of their route once this close to the current one (m)."""
 FORGET_MARGIN = 1.0
 """A person forgets the robot once it is this much farther than their attention distance (m)."""
+GIVE_WAY_DISTANCE = 1.5
+"""A person who avoids the robot and finds it standing in their way this close (m) backs away from it to let it
+pass, as people do at a door, instead of waiting face to face."""
 ROBOT_BERTH = 0.3
 """Gap (m) a person who avoids the robot keeps from it: people give a machine more room than each other."""
 
 
 @dataclass(frozen=True)
 class SocialCrowdSpec(PersonCrowdSpec):
-    """Persons walking ``routes`` back and forth (a route of one point: standing there), each attentive or not.
+    """Persons walking ``routes`` back and forth, staying ``pauses`` at each end (a route of one point: standing
+    there), each attentive or not.
 
     ``starts`` must be the routes' first points and ``goals`` their last
     ones; ``blind_to_robot`` follows from ``attentive`` (blind when nobody is).
@@ -41,6 +45,8 @@ class SocialCrowdSpec(PersonCrowdSpec):
     routes: tuple[tuple[tuple[float, float], ...], ...] = ()
     speeds: tuple[float, ...] = ()
     """Walking speed of each person (m/s)."""
+    pauses: tuple[float, ...] = ()
+    """Time (s) each person stays at either end of their route before walking back."""
     attentive: tuple[bool, ...] = ()
     """Whether each person notices the robot at all."""
     facing: tuple[float, ...] = ()
@@ -55,7 +61,7 @@ class SocialCrowdSpec(PersonCrowdSpec):
     def __post_init__(self) -> None:
         super().__post_init__()
         n = len(self.starts)
-        for name in ("routes", "speeds", "attentive", "facing"):
+        for name in ("routes", "speeds", "pauses", "attentive", "facing"):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"crowd.{name} must have one entry per person ({n}), got {len(getattr(self, name))}")
         for i, route in enumerate(self.routes):
@@ -66,6 +72,8 @@ class SocialCrowdSpec(PersonCrowdSpec):
                 raise ValueError(f"crowd.routes[{i}] must start at starts[{i}] and end at goals[{i}]")
         for i, speed in enumerate(self.speeds):
             check_number(f"crowd.speeds[{i}]", speed, 0.0, 10.0, low_open=True)
+        for i, pause in enumerate(self.pauses):
+            check_number(f"crowd.pauses[{i}]", pause, 0.0, 3600.0)
         for i, flag in enumerate(self.attentive):
             check_bool(f"crowd.attentive[{i}]", flag)
         for i, heading in enumerate(self.facing):
@@ -119,6 +127,8 @@ class SocialCrowd:
         self._waypoint = np.zeros(len(spec), dtype=np.intp)
         self._direction = np.ones(len(spec), dtype=np.intp)
         self._speeds = np.asarray(spec.speeds, dtype=float)
+        self._resume_at = np.zeros(len(spec))
+        """When each person sets off again from the end of their route (s)."""
         self._attentive = np.asarray(spec.attentive, dtype=bool)
         self.positions = np.array(spec.starts, dtype=float)
         self.previous = self.positions.copy()
@@ -153,12 +163,15 @@ class SocialCrowd:
 
     def _preferred_velocities(self) -> np.ndarray:
         """Towards each person's current route point at their speed; within a second of a route's end (or of a
-        standing person's spot) slowing down onto it."""
+        standing person's spot) slowing down onto it, and staying there for their pause."""
         for i, route in enumerate(self._routes):
-            if len(route) > 1 and math.dist(self.positions[i], route[self._waypoint[i]]) < WAYPOINT_REACH:
-                if not 0 <= self._waypoint[i] + self._direction[i] < len(route):
+            if (len(route) > 1 and self.time >= self._resume_at[i]
+                    and math.dist(self.positions[i], route[self._waypoint[i]]) < WAYPOINT_REACH):
+                if 0 <= self._waypoint[i] + self._direction[i] < len(route):
+                    self._waypoint[i] += self._direction[i]
+                else:   # at an end: stay, then walk back
                     self._direction[i] = -self._direction[i]
-                self._waypoint[i] += self._direction[i]
+                    self._resume_at[i] = self.time + self.spec.pauses[i]
         to_goal = self.goals - self.positions
         distance = np.hypot(to_goal[:, 0], to_goal[:, 1])
         at_end = (self._waypoint == 0) | (self._waypoint == self._lengths - 1)
@@ -166,14 +179,26 @@ class SocialCrowd:
         scale = np.where(slowing, 1.0, self._speeds / np.maximum(distance, 1e-12))
         return to_goal * scale[:, None]
 
+    def _give_way(self, preferred: np.ndarray, robot: np.ndarray) -> np.ndarray:
+        """``preferred`` velocities with people who avoid the robot, and are held up by it, backing away from it."""
+        away = self.positions - robot
+        distance = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-9)
+        held_up = np.hypot(self.velocities[:, 0], self.velocities[:, 1]) < 0.2
+        in_the_way = (preferred * away).sum(axis=1) < 0.0      # the robot is where they want to go
+        backing = self.aware & held_up & in_the_way & (distance < GIVE_WAY_DISTANCE)
+        step_back = away * (0.5 * self._speeds / distance)[:, None]
+        return np.where(backing[:, None], step_back, preferred)
+
     def step(self, robot_position: tuple[float, float], robot_velocity: tuple[float, float]) -> None:
         """Advance the people by one physics step, the robot at ``robot_position`` moving at ``robot_velocity``."""
-        self._notice(np.asarray(robot_position, dtype=float))
+        robot = np.asarray(robot_position, dtype=float)
+        self._notice(robot)
         aware, blind = self._aware_sim, self._blind_sim
         aware.set_agent_position(self._robot_agent, robot_position)
         aware.set_agent_velocity(self._robot_agent, robot_velocity)
         aware.set_agent_pref_velocity(self._robot_agent, robot_velocity)
-        for i, (vx, vy) in enumerate(self._preferred_velocities().tolist()):
+        preferred = self._preferred_velocities()
+        for i, (vx, vy) in enumerate(self._give_way(preferred, robot).tolist()):
             aware.set_agent_pref_velocity(i, (vx, vy))
             blind.set_agent_pref_velocity(i, (vx, vy))
         aware.do_step()
@@ -197,4 +222,4 @@ class SocialCrowd:
         return self.previous + fraction * (self.positions - self.previous)
 
 
-__all__ = ["FORGET_MARGIN", "ROBOT_BERTH", "SocialCrowd", "SocialCrowdSpec", "WAYPOINT_REACH"]
+__all__ = ["FORGET_MARGIN", "GIVE_WAY_DISTANCE", "ROBOT_BERTH", "SocialCrowd", "SocialCrowdSpec", "WAYPOINT_REACH"]

@@ -87,7 +87,7 @@ def test_the_same_seed_gives_the_same_layout():
 
 
 def test_people_walk_their_routes_through_the_doors_without_sticking():
-    layout = _layout(5, n_walkers=6, n_groups=2)
+    layout = _layout(5, n_walkers=6, n_groups=2, pause=0.0)
     crowd = layout.crowd.simulation(0.05, layout.static_map, ROBOT_RADIUS)
     walked = np.zeros(len(layout.crowd))
     for _ in range(600):                                          # 30 s, the robot out of everyone's way

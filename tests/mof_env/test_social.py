@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mof_env.maps import StaticMap
-from mof_env.social import ROBOT_BERTH, SocialCrowd, SocialCrowdSpec
+from mof_env.social import GIVE_WAY_DISTANCE, ROBOT_BERTH, SocialCrowd, SocialCrowdSpec
 
 ROOM = StaticMap.rectangle(-6.0, -6.0, 6.0, 6.0)
 DT = 0.05
@@ -18,7 +18,8 @@ def _walkers(routes, attentive, **settings) -> SocialCrowdSpec:
     routes = tuple(tuple((float(x), float(y)) for x, y in route) for route in routes)
     return SocialCrowdSpec(
         starts=tuple(r[0] for r in routes), goals=tuple(r[-1] for r in routes), routes=routes,
-        speeds=(1.2,) * len(routes), attentive=tuple(attentive), facing=(0.0,) * len(routes),
+        speeds=(1.2,) * len(routes), pauses=(0.0,) * len(routes), attentive=tuple(attentive),
+        facing=(0.0,) * len(routes),
         **({"time_horizon": 2.0, "time_horizon_obst": 0.5} | settings),   # the office's
     )
 
@@ -126,12 +127,42 @@ def test_blind_to_robot_follows_attention_and_bad_specs_name_the_field():
     assert not mixed.blind_to_robot and [mixed.reacts(0), mixed.reacts(1)] == [False, True]
     with pytest.raises(ValueError, match="crowd.attentive must have one entry per person"):
         SocialCrowdSpec(starts=((0.0, 0.0),), goals=((0.0, 0.0),), routes=(((0.0, 0.0),),), speeds=(1.0,),
-                        attentive=(), facing=(0.0,))
+                        pauses=(0.0,), attentive=(), facing=(0.0,))
     with pytest.raises(ValueError, match=r"crowd.routes\[0\] must start at starts\[0\]"):
         SocialCrowdSpec(starts=((0.0, 0.0),), goals=((0.0, 0.0),), routes=(((1.0, 0.0),),), speeds=(1.0,),
-                        attentive=(True,), facing=(0.0,))
+                        pauses=(0.0,), attentive=(True,), facing=(0.0,))
     with pytest.raises(ValueError, match="crowd.reaction_time"):
         _walkers([[(0.0, 0.0)]], [True], reaction_time=-1.0)
     with pytest.raises(ValueError, match=r"crowd.speeds\[0\]"):
         SocialCrowdSpec(starts=((0.0, 0.0),), goals=((0.0, 0.0),), routes=(((0.0, 0.0),),), speeds=(0.0,),
-                        attentive=(True,), facing=(0.0,))
+                        pauses=(0.0,), attentive=(True,), facing=(0.0,))
+
+
+def test_a_walker_stays_at_the_end_of_their_route_for_their_pause():
+    route = ((-2.0, 0.0), (2.0, 0.0))
+    spec = SocialCrowdSpec(starts=(route[0],), goals=(route[-1],), routes=(route,), speeds=(1.0,), pauses=(3.0,),
+                           attentive=(False,), facing=(0.0,), time_horizon=2.0, time_horizon_obst=0.5)
+    crowd = spec.simulation(DT, ROOM, 0.25)
+    xs = []
+    for _ in range(200):                                   # 4 m at 1 m/s, a 3 s pause, then back
+        crowd.step((5.0, 5.0), (0.0, 0.0))
+        xs.append(float(crowd.positions[0, 0]))
+    xs = np.array(xs)
+    arrived = int(np.argmax(xs > 1.6))                     # within reach of the end
+    assert np.ptp(xs[arrived + 20:arrived + 60]) < 0.45   # stays at the end (slowing onto it), 1 s to 3 s later
+    assert xs[-1] < 1.0                                    # and walks back after the pause
+
+
+def test_a_person_held_up_by_the_robot_in_a_corridor_backs_away_to_let_it_pass():
+    # reproducer: people waited face to face with a robot in a doorway, 0.8 m away, and the robot, pushed against
+    # the door frame by their repulsion, waited for them until the episode timed out
+    corridor = StaticMap(np.array([[[-5.0, 0.6], [5.0, 0.6]], [[-5.0, -0.6], [5.0, -0.6]]]), (), name="corridor")
+    spec = _walkers([[(0.2, 0.0), (4.0, 0.0)]], [True], reaction_time=0.0)
+    crowd = spec.simulation(DT, corridor, 0.25)
+    robot = (1.0, 0.0)                      # 0.8 m ahead; too wide a berth to pass in a 1.2 m corridor
+    track = []
+    for _ in range(100):
+        crowd.step(robot, (0.0, 0.0))
+        track.append(math.dist(crowd.positions[0], robot))
+    assert min(track) > 0.75                                               # never touches the robot
+    assert min(track[-40:]) > GIVE_WAY_DISTANCE - 0.4                      # backed away, and stays back
