@@ -273,8 +273,8 @@ class Obstacles:
             return circles
         legs = (self.feet if feet is None else feet).reshape(-1, 2)
         return replace(
-            circles, circle_above=self._circle_above, circle_is_person=self._circle_is_person, leg_centres=legs, leg_radii=self._leg_radii,
-            leg_ids=self._leg_ids, leg_tops=self._leg_tops,
+            circles, circle_above=self._circle_above, circle_is_person=self._circle_is_person,
+            leg_centres=legs, leg_radii=self._leg_radii, leg_ids=self._leg_ids, leg_tops=self._leg_tops,
         )
 
 
