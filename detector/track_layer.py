@@ -38,6 +38,7 @@ import numpy as np
 
 from detector.compile import njit
 from detector.frames import Pose2D
+from detector.reporting import circle_centre, circle_radius
 from detector.scan_geometry import ScanGeometry
 from detector.static_memory import StaticMemory, StaticMemoryConfig
 from detector.tracks import TrackArray, TrackConfig, Tracker
@@ -210,16 +211,13 @@ class TrackLayer:
             candidate = (keep & ~guarded)[labels]
             static = np.bincount(labels[candidate], weights=memory.static(returns[candidate]), minlength=count)
             keep &= guarded | (static < memory.config.static_share * size)
-        mean, closest = mean[keep], closest[keep]
-        spanned = (beam[last[keep]] - beam[first[keep]]) % self.geometry.n_points + 1  # beams, dropouts too
-        radius = _circle_radii(mean, spanned, abs(self.geometry.angle_increment), self.config.radius_max)
-        round_ = (width[keep] <= self.config.leg_width) | _bulges(mean, points[first[keep]], points[last[keep]])
-        centres = _circle_centres(mean, np.where(round_, radius, 0.0)) @ rotation.T + (x, y)
-        ends = np.stack((beam[first[keep]], beam[last[keep]]), axis=1)
-        chord = (points[last[keep]] - points[first[keep]]) @ rotation.T
-        hidden = (~round_ & (width[keep] > self.config.leg_width)
-                  & (self._hidden(ends[:, 0], -1, r) | self._hidden(ends[:, 1], 1, r)))
-        along = np.where(hidden, self.config.occluded_noise, 0.0)
+        first, last, closest = first[keep], last[keep], closest[keep]
+        shapes = _shapes(points, mean[keep], first, last, beam, r, self.geometry.n_points, self.geometry.sees_360,
+                         abs(self.geometry.angle_increment), config.radius_max, config.leg_width, self.range_min)
+        centres, hidden = shapes[0] @ rotation.T + (x, y), shapes[1]
+        ends = np.stack((beam[first], beam[last]), axis=1)
+        chord = (points[last] - points[first]) @ rotation.T
+        along = np.where(hidden, config.occluded_noise, 0.0)
         return self._pair_legs(centres, width[keep], ends, beam[closest], r, _along(chord, along))
 
     # ------------------------------------------------------------ internals
@@ -242,18 +240,6 @@ class TrackLayer:
             return np.zeros(len(centroids), dtype=bool)
         d = np.hypot(*(centroids[:, None, :] - ahead[None, :, :]).transpose(2, 0, 1))
         return d.min(axis=1) <= self.config.moving_guard
-
-    def _hidden(self, end: np.ndarray, step: int, r: np.ndarray) -> np.ndarray:
-        """Whether the beam beyond each segment end (``step`` -1: before the first, 1: after the last)
-        has no return or a nearer one, or lies outside the view."""
-        n = self.geometry.n_points
-        beyond = end + step
-        outside = (beyond < 0) | (beyond >= n)
-        if self.geometry.sees_360:
-            beyond, outside = beyond % n, np.zeros(len(end), dtype=bool)
-        beyond = np.clip(beyond, 0, n - 1)
-        with np.errstate(invalid="ignore"):
-            return outside | ~np.isfinite(r[beyond]) | (r[beyond] < self.range_min) | (r[beyond] < r[end])
 
     def _pair_legs(self, centres: np.ndarray, widths: np.ndarray, ends: np.ndarray, closest: np.ndarray,
                    ranges: np.ndarray, along: np.ndarray) -> Measurements:
@@ -385,46 +371,51 @@ def _along(chord: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     return (sigma**2)[:, None, None] * u[:, :, None] * u[:, None, :]
 
 
-def _bulges(centroids: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
-    """Whether each segment's returns bulge toward the sensor like a circle's (centroid at least
-    ``ROUND`` of the width in front of the chord between its ends), not lie flat like a wall's."""
-    chord = last - first
-    width = np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-9)
+@njit
+def _shapes(
+    points: np.ndarray, means: np.ndarray, first: np.ndarray, last: np.ndarray, beam: np.ndarray,
+    ranges: np.ndarray, n: int, wraps: bool, step: float, radius_max: float, leg_width: float, range_min: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each segment's centre (sensor frame), and whether it is flat with a hidden end.
 
-    def side(p: np.ndarray) -> np.ndarray:  # signed distance of p from the chord's line
-        return (chord[:, 0] * (p[..., 1] - first[:, 1]) - chord[:, 1] * (p[..., 0] - first[:, 0])) / width
-
-    towards_sensor = np.sign(side(np.zeros((1, 2))))
-    return side(centroids) * towards_sensor >= ROUND * width
-
-
-def _circle_radii(centroids: np.ndarray, beams: np.ndarray, step: float, radius_max: float) -> np.ndarray:
-    """Radii of the circles whose visible arcs span ``beams`` beams ``step`` rad apart, centroids at ``centroids``.
-
-    A circle of radius R at distance D subtends a half angle p with sin p = R / D; the beams that hit it
-    span about one gap less than it, so p = beams * step / 2 (the bank's circle model).
+    Legs, and segments whose returns bulge toward the sensor as a circle's do
+    (their mean at least ``ROUND`` of their width in front of the chord between
+    their ends), are circles: their centre is that of the circle of the radius
+    their angular extent gives (the beams they span, dropouts included; at most
+    ``radius_max``) whose visible arc has their mean as its centroid. Other
+    segments are flat (walls and pieces of them), centred on their mean; their
+    end is hidden when the beam beyond it has no return, a nearer one, or lies
+    outside the view.
     """
-    sin_p = np.sin(np.minimum(0.5 * step * beams, 0.5 * math.pi - 1e-6))
-    t = np.arccos(sin_p)
-    shortfall = 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
-    distance = np.hypot(centroids[:, 0], centroids[:, 1]) / (1.0 - shortfall)
-    return np.minimum(distance * sin_p, radius_max)
+    k = first.shape[0]
+    centres = means.copy()
+    hidden = np.zeros(k, dtype=np.bool_)
+    for s in range(k):
+        fx, fy = points[first[s], 0], points[first[s], 1]
+        cx, cy = points[last[s], 0] - fx, points[last[s], 1] - fy
+        width = max(math.hypot(cx, cy), 1e-9)
+        mx, my = means[s, 0], means[s, 1]
+        bulge = (cx * (my - fy) - cy * (mx - fx)) / width  # signed distance from the chord's line
+        towards_sensor = (cx * -fy - cy * -fx) / width
+        if width <= leg_width or bulge * math.copysign(1.0, towards_sensor) >= ROUND * width:
+            spanned = (beam[last[s]] - beam[first[s]]) % n + 1
+            centres[s, 0], centres[s, 1] = circle_centre(mx, my, circle_radius(mx, my, spanned, step, radius_max))
+        else:
+            hidden[s] = (_beyond_hidden(beam[first[s]], -1, ranges, n, wraps, range_min)
+                         or _beyond_hidden(beam[last[s]], 1, ranges, n, wraps, range_min))
+    return centres, hidden
 
 
-def _circle_centres(centroids: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """Centres of circles of ``radius`` whose visible arcs have their centroids at ``centroids`` (K, 2).
-
-    A circle seen from distance D shows an arc of half angle t (cos t = R/D)
-    whose centroid lies ``D * shortfall`` short of the centre, along the
-    bearing; two fixed-point steps from ``c + 0.8 R`` reach millimetres.
-    """
-    c = np.maximum(np.hypot(centroids[:, 0], centroids[:, 1]), 1e-9)
-    distance = c + 0.8 * radius
-    for _ in range(2):
-        sin_p = np.minimum(radius / distance, 1.0)
-        t = np.arccos(sin_p)
-        distance = c + distance * 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
-    return centroids * (distance / c)[:, None]
+@njit
+def _beyond_hidden(end: int, step: int, ranges: np.ndarray, n: int, wraps: bool, range_min: float) -> bool:
+    """Whether the beam past a segment's end has no return or a nearer one, or lies outside the view."""
+    beyond = end + step
+    if wraps:
+        beyond %= n
+    elif beyond < 0 or beyond >= n:
+        return True
+    r = ranges[beyond]
+    return not (math.isfinite(r) and r >= range_min and r >= ranges[end])
 
 
 __all__ = ["Measurements", "TrackLayer", "TrackLayerConfig"]
