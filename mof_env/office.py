@@ -95,23 +95,20 @@ def _side(room: str) -> float:
     return 1.0 if room.startswith("north") else -1.0
 
 
-def _door_passage(room: str, door_x: float, leaving: bool) -> list[tuple[float, float]]:
-    """Points through a door of ``room``: inside then outside when ``leaving``, else outside then inside."""
-    side = _side(room)
-    inside = (door_x, side * (CORRIDOR_WALL + ROUTE_INSET))
-    outside = (door_x, side * (CORRIDOR_WALL - ROUTE_INSET))
-    return [inside, outside] if leaving else [outside, inside]
+def _inside_door(room: str, door_x: float) -> tuple[float, float]:
+    """The point of ``room`` a walker passes :data:`ROUTE_INSET` before (or after) its door at ``door_x``."""
+    return (door_x, _side(room) * (CORRIDOR_WALL + ROUTE_INSET))
 
 
 def walker_route(start_room: str, start: np.ndarray, end_room: str, end: np.ndarray,
                  rng: np.random.Generator) -> tuple[tuple[float, float], ...]:
-    """A route from ``start`` in ``start_room`` through a door of each room to ``end`` in ``end_room``."""
+    """A route from ``start`` in ``start_room`` through a door of each room to ``end`` in ``end_room``, keeping
+    to the right in the corridor."""
     out_x = float(rng.choice(DOORS[start_room]))
     in_x = float(rng.choice(DOORS[end_room]))
-    lane = -LANE_OFFSET if in_x > out_x else LANE_OFFSET      # keep to the right
-    leave, enter = _door_passage(start_room, out_x, True), _door_passage(end_room, in_x, False)
-    corridor = [(out_x, lane), (in_x, lane)]
-    points = [tuple(start.tolist()), leave[0], *corridor, enter[1], tuple(end.tolist())]
+    lane = -LANE_OFFSET if in_x > out_x else LANE_OFFSET
+    points = [tuple(start.tolist()), _inside_door(start_room, out_x), (out_x, lane), (in_x, lane),
+              _inside_door(end_room, in_x), tuple(end.tolist())]
     return tuple((float(x), float(y)) for x, y in points)
 
 
@@ -180,12 +177,10 @@ def _clear_line(static_map: StaticMap, a: tuple[float, float], b: tuple[float, f
 
 def _near_a_door(point: np.ndarray, margin: float) -> bool:
     """Whether ``point`` stands within ``margin`` of a door's way through (inside, outside, or in it)."""
-    for room, xs in DOORS.items():
-        for x in xs:
-            across = abs(abs(point[1]) - CORRIDOR_WALL)
-            if abs(point[0] - x) < DOOR_WIDTH / 2 + margin and across < ROUTE_INSET + margin:
-                return True
-    return False
+    across = abs(abs(point[1]) - CORRIDOR_WALL)       # from either corridor wall
+    if across >= ROUTE_INSET + margin:
+        return False
+    return any(abs(point[0] - x) < DOOR_WIDTH / 2 + margin for xs in DOORS.values() for x in xs)
 
 
 class OfficePeople:
