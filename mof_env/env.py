@@ -285,9 +285,14 @@ class MovingObstaclesEnv(gym.Env):
         self._take_scans(self._lidar_requests(t0, t1))
         self._sense_rest(t0, t1)
 
-    def _lidar_requests(self, t0: float, t1: float) -> list[_ScanRequest]:
+    def _lidar_requests(self, t0: float, t1: float, *, cut: bool = False) -> list[_ScanRequest]:
         """The instant lidar scans due in (t0, t1] (or at t0 = t1 = 0 on reset), in time order; none for a
-        rotating lidar's sweep (:meth:`_sense_rest` casts that)."""
+        rotating lidar's sweep (:meth:`_sense_rest` casts that).
+
+        ``cut``: the requests hold the shapes already cut at the lidar's
+        height, as it casts them (it leaves cut shapes as they are), so that
+        :meth:`_cast_requests` casts just what the lidar will.
+        """
         ep = self._episode
         assert ep is not None
         schedule = ep.schedules.get("lidar")
@@ -298,19 +303,21 @@ class MovingObstaclesEnv(gym.Env):
             robot_map = ep.world.robot_pose_at(stamp)
             robot_odom = ep.odometry.pose_at(1.0 if t1 == t0 else (stamp - t0) / (t1 - t0))
             sensor = compose(robot_map, self.config.lidar.mount)
-            requests.append(_ScanRequest(stamp, robot_map, robot_odom, sensor, ep.world.shapes_at(stamp)))
+            shapes = ep.world.shapes_at(stamp)
+            if cut:
+                shapes = shapes.cut_at(self.config.lidar.height)
+            requests.append(_ScanRequest(stamp, robot_map, robot_odom, sensor, shapes))
         return requests
 
     def _cast_requests(self, requests: list[_ScanRequest]) -> list[tuple[RayCaster, Pose, DynamicShapes]]:
-        """What :func:`mof_env.raycasting.cast_batch` casts for ``requests``: the lidar's casts in them."""
+        """What :func:`mof_env.raycasting.cast_batch` casts for ``requests`` (made with ``cut``): the lidar's
+        casts; should the lidar cast anything else, its own cast runs instead."""
         ep = self._episode
         assert ep is not None
         if not requests:
             return []
-        lidar = ep.lidar
-        assert lidar is not None
-        # The lidar casts the shapes cut at its height; should it cast others, its own cast runs instead.
-        return [(lidar.caster, r.sensor_pose, r.shapes.cut_at(lidar.config.height)) for r in requests]
+        assert ep.lidar is not None
+        return [(ep.lidar.caster, r.sensor_pose, r.shapes) for r in requests]
 
     def _take_scans(self, requests: list[_ScanRequest]) -> None:
         """Scan for each of ``requests`` in order, and give each scan to the detector."""

@@ -99,7 +99,11 @@ class _Precast:
         if shapes is self.shapes:
             return True
         mine = self.shapes
-        return all(np.array_equal(getattr(mine, name), getattr(shapes, name)) for name in _GEOMETRY)
+        for name in _GEOMETRY:
+            a, b = getattr(mine, name), getattr(shapes, name)
+            if a is not b and not np.array_equal(a, b):
+                return False
+        return True
 
     def ids(self, shapes: DynamicShapes) -> np.ndarray:
         """The obstacle ids of ``shapes`` hit per beam (-1: none)."""

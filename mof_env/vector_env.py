@@ -173,7 +173,7 @@ class MovingObstaclesVectorEnv(VectorEnv):
                 env = self.envs[i]
                 t0, new = env._advance(commands[i])
                 collisions[i] += new
-                requests = env._lidar_requests(t0, env._episode.world.time)  # type: ignore[union-attr]
+                requests = env._lidar_requests(t0, env._episode.world.time, cut=True)  # type: ignore[union-attr]
                 phases.append((env, t0, requests))
             cast_batch([job for env, _, requests in phases for job in env._cast_requests(requests)])
             for env, t0, requests in phases:
