@@ -9,8 +9,9 @@ Prints three tables (medians over repeats, all measured in this run):
    and boxes, clean lidar) for lidar-only and lidar + depth camera with the
    detector in the loop, against the targets, for a rotating lidar (no
    target), and for persons on legs with the realistic lidar, whose target
-   is 0.75 of the first row's speed in the same run; each step broken down
-   into physics, lidar, camera, detector, observation and the rest;
+   is 0.75 of the first row's speed in the same run (also measured as the
+   median ratio of runs taken in turns); each step broken down into
+   physics, lidar, camera, detector, observation and the rest;
 3. the throughput of 2 processes through ``AsyncVectorEnv``, with the full
    and the compact ``info``.
 
@@ -97,6 +98,17 @@ def _breakdown(extra: dict[str, Any], steps: int) -> dict[str, float]:
     out = {part: 1e6 * store[part] / steps for part in PARTS}
     out["other"] = 1e6 * total / steps - sum(out.values())
     return out
+
+
+def _persons_ratios(steps: int, repeats: int) -> list[float]:
+    """Speed of persons with the realistic lidar over discs with the clean one, each repeat running both in turn
+    (so that a change in the machine's load falls on both)."""
+    ratios = []
+    for _ in range(repeats):
+        discs = steps / _run_steps(_env({}), steps)
+        persons = steps / _run_steps(_env(PERSONS), steps)
+        ratios.append(persons / discs)
+    return ratios
 
 
 def _pymunk_scan(space: pymunk.Space, origin: tuple[float, float], angles: np.ndarray, reach: float) -> np.ndarray:
@@ -208,7 +220,9 @@ def main() -> None:
         cells = "".join(f" {statistics.median(p[k] for p in parts):>11.1f}" for k in PARTS + ("other",))
         goal = f"{target:>7.0f} {rate / target:>6.2f}" if target else f"{'-':>7} {'-':>6}"
         print(f"   {name:<26} {rate:>8.0f} {goal}{cells}")
-    print(f"   (target of the persons row: {PERSONS_RATIO} x the first row's speed)")
+    ratios = _persons_ratios(args.steps, args.repeats)
+    print(f"   persons, realistic lidar / lidar + detector, runs taken in turns: {statistics.median(ratios):.2f} x "
+          f"(target {PERSONS_RATIO}; repeats {' '.join(f'{r:.2f}' for r in ratios)})")
 
     print("\n3. AsyncVectorEnv, 2 spawned processes, lidar + detector")
     single = statistics.median(args.steps / _run_steps(_env({}), args.steps) for _ in range(args.repeats))
