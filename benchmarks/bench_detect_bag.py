@@ -109,7 +109,7 @@ def main() -> None:
         standing = TfScene(scans=None, velocity=(0.0, 0.0, 0.0), origin=(2.0, -1.0, 0.7))
         tf_scans = len(write_tf_recording(with_tf, standing, source=args.bag))
         tf_runs = [run_child([*mof_command(), "detect", str(with_tf), "--out", os.devnull]) for _ in range(args.runs)]
-    if "odom: tf (odom -> laser)" not in tf_runs[0].output:
+    if "  odom: tf (odom -> " not in tf_runs[0].output:
         raise SystemExit(f"the run with tf did not take odom from it:\n{tf_runs[0].output}")
     floor = [run_child([sys.executable, "-c", IMPORT_FLOOR]) for _ in range(args.runs)]
     reading = [run_child([sys.executable, "-c", READ_ONLY, str(args.bag)]) for _ in range(args.runs)]

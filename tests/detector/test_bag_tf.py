@@ -20,7 +20,7 @@ from rosbags.rosbag1 import Writer as Ros1Writer
 from rosbags.rosbag2 import StoragePlugin, Writer as Ros2Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from detector.bag import BagReader, ScanMessage, read_messages
+from detector.bag import BagReader, ScanMessage, list_topics, read_messages
 from detector.bag_tf import read_tf
 from detector.transforms import compose
 from tests.conftest import real_scan
@@ -82,9 +82,11 @@ class TfScene:
 
 
 def real_scans(count: int | None, source: Path | None = None) -> list[ScanMessage]:
-    """The first ``count`` scans (None: all) of ``source``, the leg tracker recording by default."""
+    """The first ``count`` scans (None: all) of ``source``'s first LaserScan topic, the leg tracker's by default."""
+    source = source or real_scan(LEG_TRACKER)
+    topic = next(t.name for t in list_topics(source) if t.msgtype == LASERSCAN)
     scans = []
-    for msg in read_messages(source or real_scan(LEG_TRACKER)):
+    for msg in read_messages(source, [topic]):
         assert isinstance(msg, ScanMessage)
         scans.append(msg)
         if len(scans) == count:
@@ -94,11 +96,13 @@ def real_scans(count: int | None, source: Path | None = None) -> list[ScanMessag
     return scans
 
 
-def tf_messages(scene: TfScene, start: float, end: float) -> list[tuple[str, float, list[Transform]]]:
-    """(topic, record time, transforms) of the scene's tf, in record-time order."""
+def tf_messages(
+    scene: TfScene, start: float, end: float, sensor: str = "laser"
+) -> list[tuple[str, float, list[Transform]]]:
+    """(topic, record time, transforms) of the scene's tf for scans from ``start`` to ``end`` in frame ``sensor``."""
     messages: list[tuple[str, float, list[Transform]]] = []
     if scene.static_mount:
-        messages.append(("/tf_static", start, [(scene.base_frame, "laser", start, MOUNT)]))
+        messages.append(("/tf_static", start, [(scene.base_frame, sensor, start, MOUNT)]))
     first = start - 0.013 + scene.late_start  # not in step with the scans
     count = int((end + 0.3 - first) * TF_RATE)  # map -> odom, at a fifth of the rate, past the last scan too
     for k in range(count):
@@ -125,13 +129,14 @@ def write_tf_recording(
 ) -> list[ScanMessage]:
     """A bag at ``path`` (ROS 1 ``.bag``, else a ROS 2 directory of ``storage``) of real scans and the scene's tf.
 
-    The scans are those of ``source``'s (the leg tracker recording's by default) one topic, written on
-    ``/scan``. Returns the scans written.
+    The scans are those of ``source``'s first LaserScan topic (see :func:`real_scans`), written on
+    ``/scan`` as they are, frame included. Returns the scans written.
     """
     scans = real_scans(scene.scans, source)
     start, end = scans[0].stamp, scans[-1].stamp
     records = [("/scan", s.stamp, _laserscan(s, ros1)) for s in scans]
-    records += [(topic, stamp, _tfmessage(tfs, ros1)) for topic, stamp, tfs in tf_messages(scene, start, end)]
+    tf = tf_messages(scene, start, end, scans[0].frame_id)
+    records += [(topic, stamp, _tfmessage(transforms, ros1)) for topic, stamp, transforms in tf]
     records.sort(key=lambda r: r[1])
     _write(path, records, ros1, storage)
     return scans
