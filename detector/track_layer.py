@@ -83,7 +83,8 @@ class TrackLayerConfig:
     occluded_noise: float = 2.0
     """Uncertainty (m) along a flat segment whose end is hidden (next to a nearer return, a beam without
     one, or the edge of the view): its visible extent, and so its centre, slides along it as the hiding
-    thing or the sensor moves, while its position across stays known."""
+    thing or the sensor moves, while its position across stays known (but for a round object partly
+    hidden, whose centre may lie as deep as the circle model puts it)."""
     moving_guard: float = 0.5
     """A segment whose returns' mean lies this close (m) to where a moving track is predicted is that
     track's object: it is not static structure, and its returns do not build the static memory (a slow,
@@ -214,11 +215,12 @@ class TrackLayer:
         first, last, closest = first[keep], last[keep], closest[keep]
         shapes = _shapes(points, mean[keep], first, last, beam, r, self.geometry.n_points, self.geometry.sees_360,
                          abs(self.geometry.angle_increment), config.radius_max, config.leg_width, self.range_min)
-        centres, hidden = shapes[0] @ rotation.T + (x, y), shapes[1]
+        centres, hidden, depth = shapes[0] @ rotation.T + (x, y), shapes[1], shapes[2]
         ends = np.stack((beam[first], beam[last]), axis=1)
         chord = (points[last] - points[first]) @ rotation.T
         along = np.where(hidden, config.occluded_noise, 0.0)
-        return self._pair_legs(centres, width[keep], ends, beam[closest], r, _along(chord, along))
+        uncertain = _along(chord, along) + _along(shapes[0] @ rotation.T, depth)  # along the bearing: depth
+        return self._pair_legs(centres, width[keep], ends, beam[closest], r, uncertain)
 
     # ------------------------------------------------------------ internals
     def _sensor_motion(self, stamp: float, pose: Pose2D | None) -> np.ndarray | None:
@@ -368,15 +370,16 @@ def _swept(points: np.ndarray, motion: np.ndarray, delay: np.ndarray) -> np.ndar
 def _along(chord: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """(K, 2, 2) covariances of ``sigma`` (m) along each chord (K, 2), none across."""
     u = chord / np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-9)[:, None]
-    return (sigma**2)[:, None, None] * u[:, :, None] * u[:, None, :]
+    return (sigma**2)[:, None, None] * (u[:, :, None] * u[:, None, :])
 
 
 @njit
 def _shapes(
     points: np.ndarray, means: np.ndarray, first: np.ndarray, last: np.ndarray, beam: np.ndarray,
     ranges: np.ndarray, n: int, wraps: bool, step: float, radius_max: float, leg_width: float, range_min: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Each segment's centre (sensor frame), and whether it is flat with a hidden end.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each segment's centre (sensor frame), whether it is flat with a hidden end, and how deep its centre
+    may then lie.
 
     Legs, and segments whose returns bulge toward the sensor as a circle's do
     (their mean at least ``ROUND`` of their width in front of the chord between
@@ -385,11 +388,13 @@ def _shapes(
     ``radius_max``) whose visible arc has their mean as its centroid. Other
     segments are flat (walls and pieces of them), centred on their mean; their
     end is hidden when the beam beyond it has no return, a nearer one, or lies
-    outside the view.
+    outside the view; such a segment may be a round object partly hidden, whose
+    centre lies deeper by ``depth``, the push of the circle model (else 0).
     """
     k = first.shape[0]
     centres = means.copy()
     hidden = np.zeros(k, dtype=np.bool_)
+    depth = np.zeros(k)
     for s in range(k):
         fx, fy = points[first[s], 0], points[first[s], 1]
         cx, cy = points[last[s], 0] - fx, points[last[s], 1] - fy
@@ -397,13 +402,16 @@ def _shapes(
         mx, my = means[s, 0], means[s, 1]
         bulge = (cx * (my - fy) - cy * (mx - fx)) / width  # signed distance from the chord's line
         towards_sensor = (cx * -fy - cy * -fx) / width
+        spanned = (beam[last[s]] - beam[first[s]]) % n + 1
+        ox, oy = circle_centre(mx, my, circle_radius(mx, my, spanned, step, radius_max))
         if width <= leg_width or bulge * math.copysign(1.0, towards_sensor) >= ROUND * width:
-            spanned = (beam[last[s]] - beam[first[s]]) % n + 1
-            centres[s, 0], centres[s, 1] = circle_centre(mx, my, circle_radius(mx, my, spanned, step, radius_max))
+            centres[s, 0], centres[s, 1] = ox, oy
         else:
             hidden[s] = (_beyond_hidden(beam[first[s]], -1, ranges, n, wraps, range_min)
                          or _beyond_hidden(beam[last[s]], 1, ranges, n, wraps, range_min))
-    return centres, hidden
+            if hidden[s]:  # a round object partly hidden may look flat: its centre may lie this much deeper
+                depth[s] = math.hypot(ox - mx, oy - my)
+    return centres, hidden, depth
 
 
 @njit

@@ -11,7 +11,8 @@
   the summed squared Mahalanobis distances (``scipy.optimize.linear_sum_assignment``);
 - a track is *confirmed* after ``confirm_hits`` updates, *coasts* (predicted
   only) through missed scans and is deleted after ``max_coast`` seconds
-  unseen; unpaired measurements start tentative tracks; ids are never reused;
+  unseen (a tentative one after ``tentative_coast``); unpaired measurements
+  start tentative tracks; ids are never reused;
 - of two tracks closer than ``merge_distance`` and moving alike, the one with
   fewer updates is deleted;
 - a track *moves* when its speed exceeds both ``min_speed`` and
@@ -49,7 +50,9 @@ class TrackConfig:
     confirm_hits: int = 5
     """Updates after which a track is confirmed."""
     max_coast: float = 0.4
-    """A track unseen for longer than this (s) is deleted; a tentative one after its first miss."""
+    """A track unseen for longer than this (s) is deleted ..."""
+    tentative_coast: float = 0.15
+    """... and a tentative one unseen for longer than this (0: at its first miss)."""
     merge_distance: float = 0.6
     """Of two tracks closer than this (m) whose velocities differ by less than ``merge_speed``, the one
     with fewer updates is deleted: one object (a person's two legs), two tracks (0: never merged)."""
@@ -68,6 +71,7 @@ class TrackConfig:
         check_number("tracks.max_gate_distance", self.max_gate_distance, 0.0, 100.0, low_open=True)
         check_int("tracks.confirm_hits", self.confirm_hits, 1, 1000)
         check_number("tracks.max_coast", self.max_coast, 0.0, 60.0)
+        check_number("tracks.tentative_coast", self.tentative_coast, 0.0, self.max_coast)
         check_number("tracks.merge_distance", self.merge_distance, 0.0, 100.0)
         check_number("tracks.merge_speed", self.merge_speed, 0.0, 100.0)
         check_number("tracks.min_speed", self.min_speed, 0.0, 100.0)
@@ -188,7 +192,8 @@ class Tracker:
             raise ValueError(f"noise must be {len(z)} standard deviations or ({len(z)}, 2, 2) covariances, "
                              f"got shape {r.shape}")
         # symmetric, and both eigenvalues positive: a positive diagonal entry and determinant
-        if not ((r[:, 0, 1] == r[:, 1, 0]).all() and (r[:, 0, 0] > 0).all()
+        scale = np.abs(r[:, 0, 0]) + np.abs(r[:, 1, 1])
+        if not ((np.abs(r[:, 0, 1] - r[:, 1, 0]) <= 1e-12 * scale).all() and (r[:, 0, 0] > 0).all()
                 and (r[:, 0, 0] * r[:, 1, 1] > r[:, 0, 1] ** 2).all()):
             raise ValueError("noise covariances must be symmetric and positive definite")
         return stamp, z, r
@@ -253,7 +258,7 @@ class Tracker:
     def _survivors(self, stamp: float) -> np.ndarray:
         unseen = stamp - self._last_seen
         confirmed = self._hits >= self.config.confirm_hits
-        alive = np.where(confirmed, unseen <= self.config.max_coast, unseen == 0.0)
+        alive = unseen <= np.where(confirmed, self.config.max_coast, self.config.tentative_coast)
         return alive & ~self._duplicates(alive)
 
     def _duplicates(self, alive: np.ndarray) -> np.ndarray:

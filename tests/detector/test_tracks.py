@@ -52,12 +52,17 @@ def test_a_track_coasts_through_missed_scans_and_is_deleted_after_max_coast():
     assert len(reports[-1]) == 0 and len(tracker) == 0
 
 
-def test_tentative_tracks_need_confirm_hits_and_die_on_their_first_miss():
+def test_tentative_tracks_need_confirm_hits_and_die_after_tentative_coast():
     hits = TrackConfig().confirm_hits
     _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=hits + 1)
     assert [bool(r.confirmed[0]) for r in reports] == [False] * (hits - 1) + [True, True]
-    _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=3, drop=lambda k, i: k == 1)
-    assert len(reports[1]) == 0 and reports[2].ids.tolist() == [1]  # a new id: ids are never reused
+    _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=4, drop=lambda k, i: k == 1)  # one miss: 0.1 s
+    assert reports[1].ids.tolist() == [0] and reports[3].ids.tolist() == [0]
+    _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=5, drop=lambda k, i: k in (1, 2))  # 0.2 s
+    assert len(reports[2]) == 0 and reports[3].ids.tolist() == [1]  # a new id: ids are never reused
+    strict = TrackConfig(tentative_coast=0.0)
+    _, reports = run(lambda t: np.array([[0.0, 0.0]]), steps=3, drop=lambda k, i: k == 1, config=strict)
+    assert len(reports[1]) == 0 and reports[2].ids.tolist() == [1]
 
 
 def test_a_measurement_outside_the_gate_starts_a_new_track():
