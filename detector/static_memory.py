@@ -21,8 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from detector.compile import njit
+from detector.compile import COMPILED, njit
 from detector.validation import check_number
+
+
+NEIGHBOURS = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)])
 
 
 @dataclass(frozen=True)
@@ -80,8 +83,9 @@ class StaticMemory:
             self._rate = 0.9 * self._rate + 0.1 / (stamp - self._stamp)
         self._stamp = float(stamp)
         self._follow(np.asarray(sensor, dtype=float))
-        _hit(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
-             self._stamp, self.config.fade)
+        hit = _hit if COMPILED else _hit_arrays
+        hit(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
+            self._stamp, self.config.fade)
 
     def static(self, points: np.ndarray) -> np.ndarray:
         """Whether each point (N, 2), world frame, falls in or next to a static cell (False outside the grid).
@@ -93,8 +97,9 @@ class StaticMemory:
         out = np.zeros(len(points), dtype=bool)
         if self._stamp is None:
             return out
-        _static(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
-                self._stamp, self.config.fade, self.config.threshold(self._rate) - 1e-9, out)
+        static = _static if COMPILED else _static_arrays
+        static(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
+               self._stamp, self.config.fade, self.config.threshold(self._rate) - 1e-9, out)
         return out
 
     def segment_is_static(self, points: np.ndarray) -> bool:
@@ -153,6 +158,38 @@ def _static(evidence: np.ndarray, last: np.ndarray, points: np.ndarray, x0: int,
             for b in range(max(j - 1, 0), min(j + 2, n)):
                 best = max(best, _faded(evidence, last, a, b, stamp, fade))
         out[k] = best >= threshold
+
+
+def _hit_arrays(evidence: np.ndarray, last: np.ndarray, points: np.ndarray, x0: int, y0: int, resolution: float,
+                stamp: float, fade: float) -> None:
+    """:func:`_hit` with whole-array operations (the path without numba)."""
+    i, j = _cells(points[np.isfinite(points).all(axis=1)], x0, y0, resolution)
+    n = evidence.shape[0]
+    inside = (i >= 0) & (i < n) & (j >= 0) & (j < n)
+    i, j = i[inside], j[inside]
+    # a cell hit by several points gets one hit: repeated indices assign the same value
+    age = stamp - last[i, j]
+    evidence[i, j] = np.where(np.isfinite(age), evidence[i, j] * np.exp(-age / fade), 0.0) + 1.0
+    last[i, j] = stamp
+
+
+def _static_arrays(evidence: np.ndarray, last: np.ndarray, points: np.ndarray, x0: int, y0: int,
+                   resolution: float, stamp: float, fade: float, threshold: float, out: np.ndarray) -> None:
+    """:func:`_static` with whole-array operations (the path without numba)."""
+    n = evidence.shape[0]
+    i, j = _cells(points, x0, y0, resolution)
+    inside = (i >= 0) & (i < n) & (j >= 0) & (j < n)
+    rows = np.clip(i[inside, None] + NEIGHBOURS[:, 0], 0, n - 1)
+    cols = np.clip(j[inside, None] + NEIGHBOURS[:, 1], 0, n - 1)
+    age = stamp - last[rows, cols]
+    faded = np.where(np.isfinite(age), evidence[rows, cols] * np.exp(-age / fade), 0.0)
+    out[inside] = faded.max(axis=1) >= threshold
+
+
+def _cells(points: np.ndarray, x0: int, y0: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """The grid cell (i, j) of each point (N, 2)."""
+    cells = np.floor(points / resolution).astype(np.int64)
+    return cells[:, 0] - x0, cells[:, 1] - y0
 
 
 def _shifted(grid: np.ndarray, shift: np.ndarray, fill: float) -> np.ndarray:

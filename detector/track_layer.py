@@ -36,7 +36,7 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-from detector.compile import njit
+from detector.compile import COMPILED, njit
 from detector.frames import Pose2D
 from detector.reporting import circle_centre, circle_radius
 from detector.scan_geometry import ScanGeometry
@@ -197,7 +197,7 @@ class TrackLayer:
         config = self.config
         if self.geometry.sees_360:  # start the circle at its widest gap, which no segment spans
             beam, points, returns = _from_widest_gap(beam, points, returns, self.geometry.n_points)
-        labels, size, mean, first, last, closest = _segments(
+        labels, size, mean, first, last, closest = (_segments if COMPILED else _segments_arrays)(
             points, r[beam % self.geometry.n_points], beam, config.cluster_distance,
             config.cluster_distance_max, abs(self.geometry.angle_increment) / math.sin(config.grazing_angle),
         )
@@ -213,7 +213,7 @@ class TrackLayer:
             static = np.bincount(labels[candidate], weights=memory.static(returns[candidate]), minlength=count)
             keep &= guarded | (static < memory.config.static_share * size)
         first, last, closest = first[keep], last[keep], closest[keep]
-        shapes = _shapes(points, mean[keep], first, last, beam, r, self.geometry.n_points, self.geometry.sees_360,
+        shapes = (_shapes if COMPILED else _shapes_arrays)(points, mean[keep], first, last, beam, r, self.geometry.n_points, self.geometry.sees_360,
                          abs(self.geometry.angle_increment), config.radius_max, config.leg_width, self.range_min)
         centres, hidden, depth = shapes[0] @ rotation.T + (x, y), shapes[1], shapes[2]
         ends = np.stack((beam[first], beam[last]), axis=1)
@@ -339,6 +339,68 @@ def _segments(
         mean[k, 0] /= size[k]
         mean[k, 1] /= size[k]
     return labels, size, mean, first, last, nearest
+
+
+def _segments_arrays(
+    points: np.ndarray, ranges: np.ndarray, beam: np.ndarray, distance_min: float, distance_max: float,
+    spacing: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_segments` with whole-array operations (the path without numba)."""
+    m = len(points)
+    if m == 0:
+        none = np.zeros(0, dtype=np.intp)
+        return none, none, np.zeros((0, 2)), none, none, none
+    limit = np.clip(ranges[:-1] * np.diff(beam) * spacing, distance_min, distance_max)
+    labels = np.concatenate(([0], np.cumsum(np.hypot(*np.diff(points, axis=0).T) > limit))).astype(np.intp)
+    count = int(labels[-1]) + 1
+    size = np.bincount(labels, minlength=count)
+    mean = np.stack([np.bincount(labels, weights=points[:, i], minlength=count) for i in (0, 1)], axis=1)
+    starts = np.flatnonzero(np.diff(labels, prepend=-1))
+    last = np.append(starts[1:] - 1, m - 1)
+    order = np.lexsort((ranges, labels))  # by segment, nearest first
+    nearest = order[np.flatnonzero(np.diff(labels[order], prepend=-1))]
+    return labels, size, mean / size[:, None], starts, last, nearest
+
+
+def _shapes_arrays(
+    points: np.ndarray, means: np.ndarray, first: np.ndarray, last: np.ndarray, beam: np.ndarray,
+    ranges: np.ndarray, n: int, wraps: bool, step: float, radius_max: float, leg_width: float, range_min: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_shapes` with whole-array operations (the path without numba)."""
+    start = points[first]
+    chord = points[last] - start
+    width = np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-9)
+    bulge = (chord[:, 0] * (means[:, 1] - start[:, 1]) - chord[:, 1] * (means[:, 0] - start[:, 0])) / width
+    towards_sensor = (chord[:, 0] * -start[:, 1] - chord[:, 1] * -start[:, 0]) / width
+    round_ = (width <= leg_width) | (bulge * np.copysign(1.0, towards_sensor) >= ROUND * width)
+    spanned = (beam[last] - beam[first]) % n + 1
+    sin_p = np.sin(np.minimum(0.5 * step * spanned, 0.5 * math.pi - 1e-6))
+    c = np.maximum(np.hypot(means[:, 0], means[:, 1]), 1e-9)
+    radius = np.minimum(c / (1.0 - _shortfall(sin_p)) * sin_p, radius_max)
+    distance = c + 0.8 * radius
+    for _ in range(2):  # circle_centre's fixed point
+        distance = c + distance * _shortfall(np.minimum(radius / distance, 1.0))
+    circles = means * (distance / c)[:, None]
+    hidden = ~round_ & (_beyond_hidden_arrays(beam[first], -1, ranges, n, wraps, range_min)
+                        | _beyond_hidden_arrays(beam[last], 1, ranges, n, wraps, range_min))
+    depth = np.where(hidden, np.hypot(*(circles - means).T), 0.0)
+    return np.where(round_[:, None], circles, means), hidden, depth
+
+
+def _shortfall(sin_p: np.ndarray) -> np.ndarray:
+    """:func:`detector.reporting.shortfall` of arrays."""
+    t = np.arccos(np.clip(sin_p, 0.0, 1.0))
+    return 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
+
+
+def _beyond_hidden_arrays(end: np.ndarray, step: int, ranges: np.ndarray, n: int, wraps: bool,
+                          range_min: float) -> np.ndarray:
+    """:func:`_beyond_hidden` of arrays."""
+    beyond = end + step
+    outside = np.zeros(len(end), dtype=bool) if wraps else (beyond < 0) | (beyond >= n)
+    r = ranges[beyond % n]
+    with np.errstate(invalid="ignore"):
+        return outside | ~(np.isfinite(r) & (r >= range_min) & (r >= ranges[end]))
 
 
 def _from_widest_gap(beam: np.ndarray, points: np.ndarray, returns: np.ndarray, n: int

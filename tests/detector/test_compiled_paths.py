@@ -68,8 +68,9 @@ def test_link_loop_matches_the_array_version(seed):
     assert loop[-1] == -1
 
 
+@pytest.mark.parametrize("track_layer", [None, {}], ids=["algorithm 1", "track layer"])
 @pytest.mark.parametrize("time_increment", [0.0, 1 / (360 * 11.0)])  # scans at once, and a spinning lidar's
-def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path, time_increment):
+def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path, time_increment, track_layer):
     """Run one scene in two interpreters, the second with MOF_NO_NUMBA=1, and compare their JSON lines."""
     script = tmp_path / "scene.py"
     script.write_text(
@@ -80,10 +81,10 @@ def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path, time_i
         "from detector import Bank, BankConfig\n"
         "from detector.compile import COMPILED\n"
         "n = 360; step = 2 * math.pi / n; angles = -math.pi + step * np.arange(n)\n"
-        "bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0,\n"
-        f"            time_increment={time_increment!r})\n"
+        f"bank = Bank(BankConfig.lidar(bank_size=6, track_layer={track_layer!r}), angle_min=-math.pi,\n"
+        f"            angle_increment=step, n_points=n, range_max=8.0, time_increment={time_increment!r})\n"
         "print(COMPILED)\n"
-        "for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=30):\n"
+        "for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=50):\n"
         "    out = bank.add_scan(t, r, poses={'base_link': (0, 0, 0), 'odom': pose, 'map': pose})\n"
         "    print(out.to_json())\n"
     )
@@ -107,6 +108,7 @@ def test_the_bank_gives_the_same_objects_with_and_without_numba(tmp_path, time_i
             assert np.allclose(x["frames"]["map"]["position"], y["frames"]["map"]["position"], atol=1e-9)
             assert np.allclose(x["frames"]["map"]["velocity"], y["frames"]["map"]["velocity"], atol=1e-9)
             assert math.isclose(x["confidence"], y["confidence"], abs_tol=1e-9)
+            assert x["track_id"] == y["track_id"]
 
 
 @settings(max_examples=60, deadline=None)
