@@ -212,11 +212,11 @@ def test_metrics_reject_malformed_trajectories():
 # ------------------------------------------------------------------ mof eval
 def test_mof_eval_prints_each_episode_s_failure_class_and_the_social_measures(capsys, tmp_path):
     assert main(["eval", "--policy", "straight", "--scenario", "crossing", "--perception", "oracle",
-                 "--episodes", "2", "--out", str(tmp_path / "eval.json")]) == 0
+                 "--episodes", "2", "--seed-offset", "1", "--out", str(tmp_path / "eval.json")]) == 0
     out = capsys.readouterr().out.splitlines()
-    # the straight line meets traffic on the first test episode and crosses cleanly on the second
-    assert out[0].startswith("seed 1000000: hit_moving (collision at 1.00 m/s) after ")
-    assert out[1].startswith("seed 1000001: success after ")
+    # the straight line crosses cleanly on the second test episode and meets traffic on the third
+    assert out[0].startswith("seed 1000001: success after ")
+    assert out[1].startswith("seed 1000002: hit_moving (collision at 1.00 m/s) after ")
     assert all("personal space" in line and "rad/m" in line and "m/s^3" in line for line in out[:2])
     assert out[2].endswith("| failures: hit moving/hit still/wall/stuck/timeout |")
     assert out[4].endswith("| 0.50/0.00/0.00/0.00/0.00 |")
@@ -225,6 +225,6 @@ def test_mof_eval_prints_each_episode_s_failure_class_and_the_social_measures(ca
         raise ValueError(f"{constant} in strict JSON")
 
     saved = json.loads((tmp_path / "eval.json").read_text(), parse_constant=refuse)
-    assert [e["failure_class"] for e in saved["episodes"]] == ["hit_moving", "success"]
-    assert saved["episodes"][1]["contact_speed_m_per_s"] is None
+    assert [e["failure_class"] for e in saved["episodes"]] == ["success", "hit_moving"]
+    assert saved["episodes"][0]["contact_speed_m_per_s"] is None
     assert saved["summary"][0]["hit_still_of_failures"]["value"] == 0.0
