@@ -236,19 +236,36 @@ class BagReader:
         """The topics of transforms (``/tf``, ``/tf_static``; see ``TF_TYPES``), sorted by name."""
         return [t for t in self.topics if t.is_tf]
 
-    def tf_messages(self, *, on_bad: Callable[[BadMessage], None] | None = None) -> Iterator[tuple[BagTopic, Any]]:
-        """Every message of the TFMessage topics, decoded (``.transforms``), with its topic, in timestamp order.
+    def tf_messages(
+        self, *, on_bad: Callable[[BadMessage], None] | None = None
+    ) -> Iterator[tuple[BagTopic, list[PlanarTransform]]]:
+        """Every message of the transform topics with its topic, in timestamp order, as planar transforms.
 
-        Undecodable messages are handled as in :meth:`messages`.
+        Each transform is ``(parent, child, stamp, (x, y, yaw))`` (frames without
+        a leading ``/``, stamp in s, the pose of child in parent projected to the
+        plane). Undecodable messages are handled as in :meth:`messages`.
         """
         by_name = {t.name: t for t in self.tf_topics}
-        yield from self._decoded(set(by_name), lambda topic, _t, msg, _ns: (by_name[topic], msg), on_bad)
+        ros1 = self._salvage is not None or self.path.suffix == ROS1_SUFFIX
+        fast = _tf_ros1 if ros1 else _tf_cdr
+
+        def deserialize(raw: bytes, msgtype: str, slow: Callable[[bytes, str], Any]) -> list[PlanarTransform]:
+            try:
+                return fast(raw)
+            except (struct.error, ValueError, IndexError):  # an unusual layout: rosbags decides
+                return [_planar(t) for t in slow(raw, msgtype).transforms]
+
+        yield from self._decoded(set(by_name), lambda topic, _t, msg, _ns: (by_name[topic], msg), on_bad, deserialize)
 
     def _decoded(
         self, names: set[str], convert: Callable[[str, str, Any, int], Any],
         on_bad: Callable[[BadMessage], None] | None,
+        decode: Callable[[bytes, str, Callable[[bytes, str], Any]], Any] | None = None,
     ) -> Iterator[Any]:
-        """``convert(topic, msgtype, decoded message, record time in ns)`` of each message on ``names``."""
+        """``convert(topic, msgtype, decoded message, record time in ns)`` of each message on ``names``.
+
+        ``decode(raw, msgtype, rosbags' deserialize)``, when given, decodes in its place.
+        """
         if self._salvage is not None:
             records, deserialize = self._salvage.messages(names), self._salvage.deserialize
         else:
@@ -258,6 +275,11 @@ class BagReader:
                 return
             records = ((c.topic, c.msgtype, ns, raw) for c, ns, raw in reader.messages(connections=connections))
             deserialize = reader.deserialize
+        if decode is not None:
+            slow = deserialize
+
+            def deserialize(raw: bytes, msgtype: str) -> Any:
+                return decode(raw, msgtype, slow)
         undecodable = self._errors + (ValueError, TypeError)
         while True:
             with _translated_errors(self.path, self._errors):
@@ -348,6 +370,82 @@ def _convert(topic: str, msgtype: str, msg: Any, record_ns: int) -> SensorMessag
     from detector.pointcloud import points_from_pointcloud2
 
     return CloudMessage(topic=topic, stamp=stamp, frame_id=header.frame_id, points=points_from_pointcloud2(msg))
+
+
+PlanarTransform = tuple[str, str, float, tuple[float, float, float]]
+"""parent, child, stamp (s), and the child's (x, y, yaw) in the parent."""
+_U32_LE = struct.Struct("<I")
+_ROS1_STAMP = struct.Struct("<III")  # seq, sec, nsec
+_POSE_LE, _POSE_BE = struct.Struct("<7d"), struct.Struct(">7d")  # translation x y z, rotation x y z w
+
+
+def _tf_ros1(raw: bytes) -> list[PlanarTransform]:
+    """A ROS 1 ``tf2_msgs/TFMessage`` (or ``tf/tfMessage``) read straight from its bytes; ValueError if it is not one.
+
+    rosbags' generic decoding costs ~50 us a message, most of the time of a run on a recording with tf.
+    """
+    (count,) = _U32_LE.unpack_from(raw, 0)
+    pos, out = 4, []
+    for _ in range(count):
+        _, sec, nsec = _ROS1_STAMP.unpack_from(raw, pos)
+        parent, pos = _ros1_string(raw, pos + 12)
+        child, pos = _ros1_string(raw, pos)
+        out.append(_planar_values(parent, child, sec, nsec, _POSE_LE.unpack_from(raw, pos)))
+        pos += _POSE_LE.size
+    if pos != len(raw):
+        raise ValueError(f"{len(raw) - pos} bytes after the transforms")
+    return out
+
+
+def _ros1_string(raw: bytes, pos: int) -> tuple[str, int]:
+    (size,) = _U32_LE.unpack_from(raw, pos)
+    end = pos + 4 + size
+    if end > len(raw):
+        raise ValueError("a string runs past the message")
+    return bytes(raw[pos + 4 : end]).decode(), end
+
+
+def _tf_cdr(raw: bytes) -> list[PlanarTransform]:
+    """A ROS 2 ``tf2_msgs/msg/TFMessage`` read straight from its CDR bytes; ValueError if it is not one."""
+    if len(raw) < 8 or raw[0] != 0 or raw[1] not in (0, 1):
+        raise ValueError("not plain CDR")
+    order = "<" if raw[1] == 1 else ">"
+    u32, stamp, pose = struct.Struct(order + "I"), struct.Struct(order + "iI"), _POSE_LE if order == "<" else _POSE_BE
+    body = memoryview(raw)[4:]  # CDR aligns relative to the body, after the 4-byte encapsulation header
+
+    def string(pos: int) -> tuple[str, int]:
+        pos += -pos % 4
+        (size,) = u32.unpack_from(body, pos)
+        end = pos + 4 + size
+        if size < 1 or end > len(body):
+            raise ValueError("a string runs past the message")
+        return bytes(body[pos + 4 : end - 1]).decode(), end
+
+    (count,) = u32.unpack_from(body, 0)
+    pos, out = 4, []
+    for _ in range(count):
+        pos += -pos % 4
+        sec, nsec = stamp.unpack_from(body, pos)
+        parent, pos = string(pos + 8)
+        child, pos = string(pos)
+        pos += -pos % 8
+        out.append(_planar_values(parent, child, sec, nsec, pose.unpack_from(body, pos)))
+        pos += pose.size
+    return out
+
+
+def _planar_values(parent: str, child: str, sec: int, nsec: int, values: tuple[float, ...]) -> PlanarTransform:
+    from detector.transforms import yaw_of_quaternion
+
+    x, y, _z, qx, qy, qz, qw = values
+    return parent.lstrip("/"), child.lstrip("/"), sec + 1e-9 * nsec, (x, y, yaw_of_quaternion(qx, qy, qz, qw))
+
+
+def _planar(transform: Any) -> PlanarTransform:
+    """A ``TransformStamped`` as rosbags decodes it, as a planar transform."""
+    stamp, t = transform.header.stamp, transform.transform
+    values = (t.translation.x, t.translation.y, t.translation.z, t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w)
+    return _planar_values(transform.header.frame_id, transform.child_frame_id, stamp.sec, stamp.nanosec, values)
 
 
 def _ranges(values: np.ndarray) -> np.ndarray:
@@ -669,6 +767,7 @@ __all__ = [
     "CloudMessage",
     "LASERSCAN",
     "POINTCLOUD2",
+    "PlanarTransform",
     "Recovery",
     "ScanMessage",
     "SensorMessage",

@@ -65,11 +65,11 @@ def read_tf(bag: BagReader, *, max_gap: float = 0.5, tolerance: float = 0.0) -> 
         read += 1
         first_unreadable = first_unreadable or f"{bad.topic} at {bad.record_time:.3f} s: {bad.reason}"
 
-    for topic, record in bag.tf_messages(on_bad=skip):
+    for topic, transforms in bag.tf_messages(on_bad=skip):
         read += 1
-        for transform in record.transforms:
+        for parent, child, stamp, pose in transforms:
             try:
-                tree.add_transform(transform, static=topic.is_static_tf)
+                tree.add(parent, child, stamp, pose, static=topic.is_static_tf)
             except (ValueError, TypeError) as err:
                 refused += 1
                 first_refusal = first_refusal or f"{topic.name}: {err}"

@@ -9,6 +9,7 @@ turning path, and a fixed ``map -> odom`` offset.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -279,3 +280,27 @@ def test_the_older_ros1_tf_message_type_is_read_as_well(tmp_path: Path) -> None:
         assert [(t.name, t.msgtype) for t in bag.tf_topics] == [("/tf", "tf/msg/tfMessage")]
         tree = read_tf(bag).tree
     assert same_pose(tree.lookup("odom", "base_link", start), (1.0, 2.0, 0.3))
+
+
+@pytest.mark.parametrize("layout", ["ros1", "cdr little-endian", "cdr big-endian"])
+def test_transforms_read_straight_from_their_bytes_match_what_rosbags_decodes(layout: str) -> None:
+    from detector.bag import _planar, _tf_cdr, _tf_ros1
+
+    rng = np.random.default_rng(3)
+    ros1 = layout == "ros1"
+    transforms = [("/odom" if k % 2 else "map", f"frame_{k}" * (k + 1), 1e9 + rng.uniform(0, 100),
+                   tuple(rng.uniform(-5, 5, 3))) for k in range(5)]
+    message = _tfmessage(transforms, ros1)
+    if ros1:
+        raw, fast = bytes(ROS1_STORE.serialize_ros1(message, TFMESSAGE)), _tf_ros1
+        decoded = ROS1_STORE.deserialize_ros1(raw, TFMESSAGE)
+    else:
+        raw = bytes(ROS2_STORE.serialize_cdr(message, TFMESSAGE, little_endian=layout.endswith("little-endian")))
+        fast, decoded = _tf_cdr, ROS2_STORE.deserialize_cdr(raw, TFMESSAGE)
+    assert fast(raw) == [_planar(t) for t in decoded.transforms]
+    got = fast(raw)
+    assert [(p, c) for p, c, _, _ in got] == [(p.lstrip("/"), c) for p, c, _, _ in transforms]
+    for (_, _, stamp, pose), (_, _, want_stamp, want) in zip(got, transforms):
+        assert stamp == pytest.approx(want_stamp, abs=1e-9) and same_pose(pose, want)
+    with pytest.raises((ValueError, struct.error)):  # cut short: rosbags then decides
+        fast(raw[:-3] if ros1 else raw[:30])
