@@ -19,7 +19,7 @@ from detector import reporting as rep
 from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, at_stamps, followed_runs, report_rows, scored_rows
 from detector.segmentation import ScanGeometry, Segments
 from detector.track_layer import TrackLayer
-from detector.track_report import moving_confidence, sensor_covariances, track_rows
+from detector.track_report import sensor_covariances, track_rows
 from detector.tracking import NO_PARENT, NOT_MOVED, History, follow, segment_and_link
 
 if TYPE_CHECKING:
@@ -38,6 +38,7 @@ _PREFILTER = {"surface": 1.0, "centre": 0.5}
 _STILL_POSE = (0.0, 0.0, 0.0)
 _NO_POSES = np.empty((0, 4))
 _NO_LINKS = np.full(1, NO_PARENT)
+_UNSET = object()
 _NO_IDS = np.zeros(0, dtype=np.int64)
 _NO_COVARIANCES = np.zeros((0, 2, 2))
 _OWN_CONFIDENCES = (PaperConfidence, ConstantConfidence)  # their results need no checking
@@ -158,7 +159,8 @@ class Bank:
         )
         """The track layer (None: Algorithm 1's report); see :mod:`detector.track_layer`."""
         self._confidence_given = confidence is not None
-        self._widths: dict[int, float] = {}
+        self._track_frame: str | None | object = _UNSET
+        """The frame the track layer tracks in: its first scan's ``map``, else ``odom``, else the sensor's (None)."""
         self._directions = self._unit[1:].T.copy()
         self._thresholds = (  # report_rows' settings, in its order
             cfg.th_speed_min, cfg.move_beams, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
@@ -320,22 +322,26 @@ class Bank:
     ) -> MovingObjectArray:
         """:meth:`add_scan` with the track layer: store the scan, update the tracks, report the moving ones."""
         # A user's confidence function may fail on this scan's objects: then the bank forgets the scan.
-        saved = (copy.deepcopy(self.track_layer), self._state(), self._widths) if self._confidence_given else None
+        saved = (copy.deepcopy(self.track_layer), self._state()) if self._confidence_given else None
         try:
             return self._track(stamp, r, pose_map, spin, size)
         except Exception:
             if saved is not None:
-                self.track_layer, (self._slots, self._links, self._count, self._first_stamp, self._size), \
-                    self._widths = saved
+                self.track_layer, (self._slots, self._links, self._count, self._first_stamp, self._size) = saved
             raise
 
     def _track(
         self, stamp: float, r: np.ndarray, pose_map: dict[str, Pose2D], spin: float, size: int | None
     ) -> MovingObjectArray:
         layer = self.track_layer
-        world = next((f for f in WORLD_FRAMES if f in pose_map), None)
+        if not self._slots and self._track_frame is _UNSET:
+            self._track_frame = next((f for f in WORLD_FRAMES if f in pose_map), None)
+        world = self._track_frame
         spinning = spin if self.config.sweep_compensation else 0.0
-        tracks = layer.add_scan(stamp, r, pose_map[world] if world else None, spinning)
+        if world is None or world in pose_map:
+            tracks = layer.add_scan(stamp, r, pose_map[world] if world else None, spinning)
+        else:  # the scan cannot be placed in the tracks' frame: they only move on
+            tracks = layer.coast(stamp)
         self._slots.append(_Slot.make(stamp, r, None, pose_map, _NO_LINKS, spin, None))
         self._count += 1
         if self._first_stamp is None:
@@ -343,20 +349,14 @@ class Bank:
         if size is not None:
             self._size = size
             self._slots = deque(self._slots, maxlen=size)
-        measured = layer.measured
-        seen = tracks.measurement >= 0
-        self._widths = {int(i): self._widths.get(int(i), 0.0) for i in tracks.ids}
-        for i, m in zip(tracks.ids[seen].tolist(), tracks.measurement[seen].tolist()):
-            self._widths[i] = float(measured.widths[m])
         newest, oldest = self._slots[-1], self._slots[0]
         names, _, transform_ok, new_index, old_index = self._frame_plan(tuple(newest.poses), tuple(oldest.poses))
-        confidence = moving_confidence(tracks, layer.config.tracks.min_speed)
-        keep = tracks.moving
+        keep, confidence = layer.reported(tracks)
         if not keep.any():
             return self._empty(stamp, names, transform_ok)
         world_poses = (newest.poses.get(world), oldest.poses.get(world)) if world else (None, None)
-        widths = np.array([self._widths[i] for i in tracks.ids.tolist()])
-        table = track_rows(tracks, keep, measured, widths, r, self.geometry, self._directions, world_poses,
+        table = track_rows(tracks, keep, layer.measured, layer.widths(tracks), r, self.geometry, self._directions,
+                           world_poses,
                            stamp - oldest.stamp, newest.pose_rows(new_index), oldest.pose_rows(old_index))
         covariances = {
             "track_ids": tracks.ids[keep],

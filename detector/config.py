@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal, Mapping
 
 from detector.track_layer import TrackLayerConfig
@@ -83,10 +83,11 @@ class BankConfig:
     """Shadow suppression: a beam whose range changed less than this is static."""
     static_fraction: float = 0.6
     """Shadow suppression: a run with at least this share of static beams is static."""
-    track_layer: TrackLayerConfig | None = None
+    track_layer: TrackLayerConfig | None = field(default_factory=TrackLayerConfig)
     """The track layer (:mod:`detector.track_layer`; ``{}`` in a mapping for its defaults): segments across
     dropouts, static structure left out, legs paired into persons, a Kalman filter per track; the report is
-    its moving tracks, with ids and covariances, instead of Algorithm 1's. ``None``: Algorithm 1's report."""
+    its moving tracks, with ids and covariances, instead of Algorithm 1's. ``None``: Algorithm 1's report
+    (the paper presets' and the camera's)."""
     name: str = "lidar"
     """The preset these settings come from (``lidar`` for the bare constructor's)."""
 
@@ -155,8 +156,8 @@ class BankConfig:
 
     @classmethod
     def lidar(cls, **overrides: Any) -> BankConfig:
-        """This project's default for a 2D lidar (also the bare constructor's): the paper's thresholds
-        plus every improvement."""
+        """This project's default for a 2D lidar (also the bare constructor's): the track layer on
+        Algorithm 1's scans (Algorithm 1's own report with ``track_layer=None``, with every improvement)."""
         return cls.from_dict(overrides)
 
     @classmethod
@@ -166,8 +167,9 @@ class BankConfig:
         # tolerance that follow a depth camera's noise, which grows with the square of depth
         # (to 0.19 m at 6.2 m for 5 mm at 1 m: farther, walls break into pieces that seem to move).
         # th_width_max and base_confidence: the paper's PointCloud2 column.
+        # The camera sees bodies, not legs, through a projection whose noise the track layer is not made for.
         camera = {"th_width_max": 50, "base_confidence": 0.4, "width_slack": 0.0175, "th_edge_max": 0.3,
-                  "static_tolerance": 0.15, "th_dist_max": 6.2, "name": "camera"}
+                  "static_tolerance": 0.15, "th_dist_max": 6.2, "name": "camera", "track_layer": None}
         return cls.from_dict(camera | overrides)
 
     # ------------------------------------------------------------ conversions

@@ -121,9 +121,9 @@ def _match(ref: _Reference, current: np.ndarray, initial: Pose2D, config: MatchC
         step = _solve(information, -(wj.T @ residual))
         x, y, yaw = x + step[0], y + step[1], yaw + step[2]
         rms = math.sqrt(float(residual @ residual) / pairs)
-        if np.all(np.abs(step) < config.tolerance):
-            if narrowest:
-                break
+        if narrowest and np.all(np.abs(step) < config.tolerance):
+            break
+        if np.all(np.abs(step) < 10.0 * config.tolerance):
             shrunk = SHRINK_STEPS - 1
     settled = bool(np.all(np.abs(step) < 10.0 * config.tolerance))
     constrained = float(np.linalg.eigvalsh(information)[0]) / pairs >= config.min_constraint

@@ -5,7 +5,7 @@ One scan at a time, :class:`TrackLayer`
 1. splits the scan into segments: consecutive returns (skipping beams
    without one, so that dropouts do not break an object) no farther apart
    than ``cluster_distance``; it keeps those of ``min_beams`` or more returns
-   no wider than ``max_width``;
+   no wider than ``max_width`` and over less than half a turn;
 2. places them in the world frame with the sensor's pose (``map``, else
    ``odom``);
 3. leaves out segments whose returns lie mostly in the static memory's
@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Literal, Mapping
 
 import numpy as np
 
@@ -41,11 +41,12 @@ from detector.frames import Pose2D
 from detector.reporting import circle_centre, circle_radius
 from detector.scan_geometry import ScanGeometry
 from detector.static_memory import StaticMemory, StaticMemoryConfig
-from detector.tracks import TrackArray, TrackConfig, Tracker
-from detector.validation import check_bool, check_int, check_number, from_mapping
+from detector.tracks import TrackArray, TrackConfig, Tracker, moving_confidence
+from detector.validation import check_bool, check_choice, check_int, check_number, from_mapping
 
 
 _NO_INDEX = np.zeros(0, dtype=np.intp)
+Report = Literal["moving", "people"]
 ROUND = 0.15
 """A segment whose centroid lies this share of its width in front of its chord is round (a half circle: 0.32)."""
 
@@ -89,6 +90,10 @@ class TrackLayerConfig:
     """A segment whose returns' mean lies this close (m) to where a moving track is predicted is that
     track's object: it is not static structure, and its returns do not build the static memory (a slow,
     wide object would otherwise hit the same cells for seconds)."""
+    report: Report = "moving"
+    """What the bank reports: ``moving``, the tracks that move faster than their uncertainty (confidence:
+    the probability that they move faster than ``tracks.min_speed``); ``people``, every confirmed track
+    once seen as a pair of legs, moving or not (confidence 1), as people trackers report them."""
     tracks: TrackConfig = field(default_factory=TrackConfig)
     static: StaticMemoryConfig | None = field(default_factory=StaticMemoryConfig)
     """The static memory (``None``: off)."""
@@ -104,6 +109,9 @@ class TrackLayerConfig:
         check_number("track_layer.radius_max", self.radius_max, 0.0, 10.0)
         check_number("track_layer.pair_distance", self.pair_distance, 0.0, 10.0)
         check_number("track_layer.moving_guard", self.moving_guard, 0.0, 10.0)
+        check_choice("track_layer.report", self.report, ("moving", "people"))
+        if self.report == "people" and not self.pair_legs:
+            raise ValueError("track_layer.report 'people' needs pair_legs: people are found as pairs of legs")
         for name in ("leg_noise", "person_noise", "object_noise", "occluded_noise"):
             check_number(f"track_layer.{name}", getattr(self, name), 0.0, 10.0, low_open=True)
         if not isinstance(self.tracks, TrackConfig):
@@ -154,6 +162,8 @@ class TrackLayer:
         self.tracker = Tracker(config.tracks)
         self.memory = StaticMemory(config.static) if config.static is not None else None
         self._last_pose: tuple[float | None, Pose2D | None] = (None, None)
+        self._widths: dict[int, float] = {}
+        self._persons: set[int] = set()
         self.measured: Measurements | None = None
         """The newest scan's measurements (what :attr:`TrackArray.measurement` indexes)."""
 
@@ -171,7 +181,42 @@ class TrackLayer:
         self.measured = self.measure(stamp, ranges, pose, time_increment)
         m = self.measured
         delays = None if time_increment == 0 else time_increment * _middle(m.beams, self.geometry.n_points)
-        return self.tracker.update(stamp, m.positions, m.noise, delays)
+        tracks = self.tracker.update(stamp, m.positions, m.noise, delays)
+        self._remember(tracks)
+        return tracks
+
+    def coast(self, stamp: float) -> TrackArray:
+        """Move the tracks on to ``stamp`` without a scan (one that cannot be placed in their frame)."""
+        if self.tracker.stamp is not None and stamp <= self.tracker.stamp:
+            raise ValueError(f"stamp {stamp} is not after the previous one ({self.tracker.stamp})")
+        self.measured = Measurements(np.zeros((0, 2)), np.zeros((0, 2, 2)), np.zeros(0, dtype=np.int64),
+                                     np.zeros((0, 2), dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
+        self._last_pose = (None, None)
+        tracks = self.tracker.update(stamp, self.measured.positions, self.measured.noise)
+        self._remember(tracks)
+        return tracks
+
+    def reported(self, tracks: TrackArray) -> tuple[np.ndarray, np.ndarray]:
+        """Which of the newest ``tracks`` the bank reports (``report``), and their confidences."""
+        if self.config.report == "people":
+            person = np.array([i in self._persons for i in tracks.ids.tolist()], dtype=bool)
+            return tracks.confirmed & person, np.ones(len(tracks))
+        return tracks.moving, moving_confidence(tracks, self.config.tracks.min_speed)
+
+    def widths(self, tracks: TrackArray) -> np.ndarray:
+        """Each track's width when last measured (m)."""
+        return np.array([self._widths[i] for i in tracks.ids.tolist()])
+
+    def _remember(self, tracks: TrackArray) -> None:
+        """Keep each living track's last measured width, and which tracks were ever a pair of legs."""
+        alive = set(tracks.ids.tolist())
+        self._widths = {i: w for i, w in self._widths.items() if i in alive}
+        self._persons &= alive
+        seen = tracks.measurement >= 0
+        for i, k in zip(tracks.ids[seen].tolist(), tracks.measurement[seen].tolist()):
+            self._widths[i] = float(self.measured.widths[k])
+            if self.measured.legs[k] == 2:
+                self._persons.add(i)
 
     def measure(self, stamp: float, ranges: np.ndarray, pose: Pose2D | None = None,
                 time_increment: float = 0.0) -> Measurements:
@@ -204,7 +249,9 @@ class TrackLayer:
         beam = beam % self.geometry.n_points
         count = len(size)
         width = np.hypot(*(points[last] - points[first]).T)
-        keep = (size >= config.min_beams) & (width <= config.max_width)
+        # a segment over more than half a turn surrounds the sensor: never an object
+        half_turn = ((beam[last] - beam[first]) % self.geometry.n_points + 1) * abs(self.geometry.angle_increment)
+        keep = (size >= config.min_beams) & (width <= config.max_width) & (half_turn <= math.pi)
         if memory is not None:
             # what a moving track is about to meet is its object: it neither builds nor meets the static memory
             guarded = self._guarded(stamp, mean @ rotation.T + (x, y))

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import ndtr
 
 from detector import reporting as rep
 from detector.frames import Pose2D
@@ -36,14 +35,6 @@ def to_sensor(points: np.ndarray, pose: Pose2D | None) -> np.ndarray:
     if pose is None:
         return points
     return (points - pose[:2]) @ rotation(pose[2])
-
-
-def moving_confidence(tracks: TrackArray, min_speed: float) -> np.ndarray:
-    """Probability that each track's speed exceeds ``min_speed``, its speed taken as Gaussian."""
-    speed = np.hypot(tracks.velocities[:, 0], tracks.velocities[:, 1])
-    direction = tracks.velocities / np.maximum(speed, 1e-12)[:, None]
-    sigma = np.sqrt(np.einsum("ti,tij,tj->t", direction, tracks.velocity_covariances, direction))
-    return ndtr((speed - min_speed) / np.maximum(sigma, 1e-9))
 
 
 def track_rows(
@@ -123,4 +114,4 @@ def _frame_columns(table: np.ndarray, col: int, position: np.ndarray, old: np.nd
     table[:, col + 4 : col + 6] = moved(closest, new_row)
 
 
-__all__ = ["moving_confidence", "sensor_covariances", "track_rows"]
+__all__ = ["sensor_covariances", "track_rows"]

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.special import ndtr
 
 from detector.validation import check_int, check_number
 
@@ -292,4 +293,12 @@ class Tracker:
         )
 
 
-__all__ = ["TrackArray", "TrackConfig", "Tracker"]
+def moving_confidence(tracks: TrackArray, min_speed: float) -> np.ndarray:
+    """Probability that each track's speed exceeds ``min_speed``, its speed taken as Gaussian."""
+    speed = np.hypot(tracks.velocities[:, 0], tracks.velocities[:, 1])
+    direction = tracks.velocities / np.maximum(speed, 1e-12)[:, None]
+    sigma = np.sqrt(np.einsum("ti,tij,tj->t", direction, tracks.velocity_covariances, direction))
+    return ndtr((speed - min_speed) / np.maximum(sigma, 1e-9))
+
+
+__all__ = ["TrackArray", "TrackConfig", "Tracker", "moving_confidence"]

@@ -15,9 +15,10 @@ ANGLES = -math.pi + STEP * np.arange(N)
 POSES = dict.fromkeys(("base_link", "odom", "map"), (0.0, 0.0, 0.0))
 
 
-def make_bank(**kwargs):
-    return Bank(BankConfig.lidar(bank_size=4), angle_min=-math.pi, angle_increment=STEP, n_points=N,
-                range_min=0.15, range_max=8.0, **kwargs)
+def make_bank(track_layer=None, **kwargs):
+    """A bank of Algorithm 1 (which reports from its fourth scan), or of the track layer (``{}``)."""
+    return Bank(BankConfig.lidar(bank_size=4, track_layer=track_layer), angle_min=-math.pi, angle_increment=STEP,
+                n_points=N, range_min=0.15, range_max=8.0, **kwargs)
 
 
 def feed(bank, times, y0=-0.5):
@@ -28,7 +29,11 @@ def feed(bank, times, y0=-0.5):
 
 
 def snapshot(bank):
-    return [(s.stamp, s.ranges.copy()) for s in bank._slots]
+    slots = [(s.stamp, s.ranges.copy()) for s in bank._slots]
+    if bank.track_layer is None:
+        return slots
+    tracker = bank.track_layer.tracker
+    return slots + [(tracker.stamp, tracker._x.copy()), (len(tracker), tracker._ids.copy())]
 
 
 def assert_unchanged(bank, before):
@@ -47,12 +52,13 @@ def assert_unchanged(bank, before):
         (np.full(N, 1.0 + 0j), TypeError, "real numbers"),
     ],
 )
-def test_malformed_ranges_raise_and_leave_the_bank_intact(ranges, error, fragment):
-    bank = make_bank()
-    feed(bank, [0.0, 0.1])
+@pytest.mark.parametrize("track_layer", [None, {}], ids=["algorithm 1", "track layer"])
+def test_malformed_ranges_raise_and_leave_the_bank_intact(ranges, error, fragment, track_layer):
+    bank = make_bank(track_layer)
+    feed(bank, [0.1 * k for k in range(8)])
     before = snapshot(bank)
     with pytest.raises(error, match=fragment):
-        bank.add_scan(0.2, ranges)
+        bank.add_scan(0.8, ranges)
     assert_unchanged(bank, before)
 
 

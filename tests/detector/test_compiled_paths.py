@@ -247,7 +247,7 @@ def test_a_compiled_report_follows_the_ring_as_the_plain_path_follows_the_slots(
     n = 360
     step = 2 * math.pi / n
     angles = -math.pi + step * np.arange(n)
-    bank = Bank(BankConfig.lidar(bank_size=size), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0)
+    bank = Bank(BankConfig.lidar(bank_size=size, track_layer=None), angle_min=-math.pi, angle_increment=step, n_points=n, range_max=8.0)
     compared = kept_out = 0
     for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=40):
         bank.add_scan(t, r, poses={"odom": pose, "map": pose})

@@ -14,9 +14,10 @@ ANGLES = -math.pi + STEP * np.arange(N)
 
 
 def two_sources(confidences=(0.6, 0.7), offset=(0.0, 0.0), stamp_shift=0.0):
-    """Two lidars, the second mounted ``offset`` from the first, seeing one walker; latest arrays."""
+    """Two lidars, the second mounted ``offset`` from the first, seeing one walker; latest arrays (Algorithm 1's
+    banks, which report from their fourth scan)."""
     banks = [
-        Bank(BankConfig.lidar(bank_size=4, th_conf_min=0.0), angle_min=-math.pi, angle_increment=STEP,
+        Bank(BankConfig.lidar(bank_size=4, th_conf_min=0.0, track_layer=None), angle_min=-math.pi, angle_increment=STEP,
              n_points=N, name=name, confidence=ConstantConfidence(c))
         for name, c in zip(("front", "rear"), confidences)
     ]
@@ -79,7 +80,7 @@ def test_bad_use_is_reported():
     enhancer = ConfidenceEnhancer(["a", "b"])
     with pytest.raises(ValueError, match="unknown source 'c'"):
         enhancer.add("c", front)
-    no_map = Bank(BankConfig.lidar(bank_size=2, th_conf_min=0.0), angle_min=-math.pi, angle_increment=STEP,
+    no_map = Bank(BankConfig.lidar(bank_size=2, th_conf_min=0.0, track_layer=None), angle_min=-math.pi, angle_increment=STEP,
                   n_points=N, confidence=ConstantConfidence(1.0))
     out = None
     for k in range(2):
@@ -92,7 +93,7 @@ def test_bad_use_is_reported():
 def test_extrapolation_matches_sources_that_are_not_in_step():
     """Two scanners 80 ms apart see a walker at 2 m/s: 16 cm apart unless moved to one stamp."""
     banks = [
-        Bank(BankConfig.lidar(bank_size=4, th_conf_min=0.0), angle_min=-math.pi, angle_increment=STEP,
+        Bank(BankConfig.lidar(bank_size=4, th_conf_min=0.0, track_layer=None), angle_min=-math.pi, angle_increment=STEP,
              n_points=N, name=name, confidence=ConstantConfidence(0.5))
         for name in ("a", "b")
     ]

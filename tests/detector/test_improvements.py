@@ -11,8 +11,8 @@ from tests.scenes import driving_scene, room_walls, scan, score_scene, spinning_
 N = 360
 STEP = 2 * math.pi / N
 ANGLES = -math.pi + STEP * np.arange(N)
-TRACK_LAYER = {"track_layer": {}}
-"""The track layer with its defaults; the other options are Algorithm 1's."""
+ALGORITHM_1 = {"track_layer": None}
+"""The options below (but sweep compensation) are Algorithm 1's: they act without the track layer."""
 
 
 def bank(config):
@@ -32,7 +32,7 @@ def test_driving_robot_finds_people_and_not_the_static_world(yaw_rate, layer):
     (Algorithm 1 loses walkers behind pillars) and reports a few static things as moving while their
     tracks' velocities settle."""
     tracks = layer == "track layer"
-    ours = score_driving(BankConfig.lidar(bank_size=6, **(TRACK_LAYER if tracks else {})), yaw_rate)
+    ours = score_driving(BankConfig.lidar(bank_size=6, **({} if tracks else ALGORITHM_1)), yaw_rate)
     paper = score_driving(BankConfig.paper_laserscan(bank_size=6), yaw_rate)
     rate, false, velocity_error = ours
     if tracks:
@@ -46,7 +46,7 @@ def test_driving_robot_finds_people_and_not_the_static_world(yaw_rate, layer):
 
 
 def test_ego_compensation_keeps_tracking_through_fast_turns():
-    turning = BankConfig.lidar(bank_size=6)
+    turning = BankConfig.lidar(bank_size=6, **ALGORITHM_1)
     with_compensation = score_driving(turning, 1.0)[0]
     without = score_driving(turning.replace(ego_compensation=False), 1.0)[0]
     assert with_compensation > without + 0.2
@@ -77,8 +77,8 @@ def test_shadow_suppression_keeps_walls_behind_a_walker_still():
             false += near.count(False)
         return found / reported_scans, false / reported_scans
 
-    suppressed = run(BankConfig.lidar(bank_size=6))
-    plain = run(BankConfig.lidar(bank_size=6, shadow_suppression=False))
+    suppressed = run(BankConfig.lidar(bank_size=6, **ALGORITHM_1))
+    plain = run(BankConfig.lidar(bank_size=6, shadow_suppression=False, **ALGORITHM_1))
     paper = run(BankConfig.paper_laserscan(bank_size=6))
     assert suppressed[0] == 1.0 and plain[0] == 1.0
     assert paper[1] > 0.2 and plain[1] > 0.5  # the wall next to the shadow "moves"
@@ -109,7 +109,7 @@ def test_move_beams_keeps_a_still_object_with_a_flickering_edge_beam_still():
     def walking(t):
         return (5.0, -1.5 + 0.5 * t)
 
-    ours = BankConfig.lidar(bank_size=6)
+    ours = BankConfig.lidar(bank_size=6, **ALGORITHM_1)
     assert reports(ours.replace(move_beams=0.0), still) > 0.05
     assert reports(ours, still) == 0.0
     assert reports(ours, walking) >= 0.95
@@ -128,7 +128,7 @@ def score_spinning(config, time_increment, *, speed, **scene):
 
 @pytest.mark.parametrize("speed", [1.0, 2.0])
 def test_sweep_compensation_reports_a_spinning_lidars_objects_at_the_stamp(speed):
-    config = BankConfig.lidar(bank_size=6)
+    config = BankConfig.lidar(bank_size=6, **ALGORITHM_1)
     rate, position_error, velocity_error = score_spinning(config, SPIN, speed=speed)
     _, naive_position, naive_velocity = score_spinning(config.replace(sweep_compensation=False), SPIN, speed=speed)
     assert rate == 1.0 and position_error < 0.03 and velocity_error < 0.06
@@ -138,7 +138,7 @@ def test_sweep_compensation_reports_a_spinning_lidars_objects_at_the_stamp(speed
 
 
 def test_sweep_compensation_on_a_driving_turning_sensor():
-    config, motion = BankConfig.lidar(bank_size=6), {"speed": 2.0, "sensor_speed": 0.5, "yaw_rate": 0.5}
+    config, motion = BankConfig.lidar(bank_size=6, **ALGORITHM_1), {"speed": 2.0, "sensor_speed": 0.5, "yaw_rate": 0.5}
     rate, position_error, velocity_error = score_spinning(config, SPIN, **motion)
     _, naive_position, _ = score_spinning(config.replace(sweep_compensation=False), SPIN, **motion)
     # The posed frames place the sensor-frame correction with the stamp's pose: shifting each frame by its own
@@ -150,7 +150,7 @@ def test_sweep_compensation_on_a_driving_turning_sensor():
 @pytest.mark.parametrize("motion", [{"speed": 2.0}, {"speed": 2.0, "sensor_speed": 0.5, "yaw_rate": 0.5}])
 def test_the_track_layer_takes_each_measurement_at_its_beams_time(motion):
     """The track layer's sweep compensation: returns placed where the sensor was, measurements at their time."""
-    config = BankConfig.lidar(bank_size=6, **TRACK_LAYER)
+    config = BankConfig.lidar(bank_size=6)
     rate, position_error, velocity_error = score_spinning(config, SPIN, **motion)
     _, naive_position, _ = score_spinning(config.replace(sweep_compensation=False), SPIN, **motion)
     assert rate == 1.0 and position_error < 0.045 and velocity_error < 0.1
@@ -213,7 +213,7 @@ def fast_crossing(config, *, yaw_rate=0.0, speed=4.0, distance=2.0):
 def test_predictive_seeding_keeps_a_fast_walker_tracked(yaw_rate):
     """At 4 m/s, 2 m ahead, the walker's middle beam moves by more than half its run from scan to scan
     near the closest approach: seeded at its own beam it is lost there, carried by its motion it is not."""
-    config = BankConfig.lidar(bank_size=6)
+    config = BankConfig.lidar(bank_size=6, **ALGORITHM_1)
     rate, velocity_error = fast_crossing(config, yaw_rate=yaw_rate)
     without, _ = fast_crossing(config.replace(predictive_seeding=False), yaw_rate=yaw_rate)
     assert without <= 0.35
@@ -221,7 +221,7 @@ def test_predictive_seeding_keeps_a_fast_walker_tracked(yaw_rate):
 
 
 def test_predictive_seeding_changes_nothing_for_walkers_their_own_seed_keeps():
-    config = BankConfig.lidar(bank_size=6)
+    config = BankConfig.lidar(bank_size=6, **ALGORITHM_1)
     rate, velocity_error = fast_crossing(config, speed=2.0)
     assert (rate, velocity_error) == fast_crossing(config.replace(predictive_seeding=False), speed=2.0)
     assert rate > 0.5 and velocity_error < 0.1

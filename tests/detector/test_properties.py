@@ -89,7 +89,7 @@ def finite_output(out: MovingObjectArray) -> bool:
 def make_bank(n: int, full: bool, size: int | None, constant: bool, track_layer: bool = False) -> Bank:
     """A bank of Algorithm 1 (whose loops numba compiles), or of the track layer."""
     fov = 2 * math.pi if full else 1.5 * math.pi
-    layer = {"track_layer": {}} if track_layer else {}
+    layer = {} if track_layer else {"track_layer": None}
     return Bank(BankConfig.lidar(bank_size=size, rate_messages=8, **layer), angle_min=-fov / 2, angle_increment=fov / n,
                 n_points=n, range_min=0.05, range_max=8.0, time_increment=spinning_increment(n),
                 confidence=ConstantConfidence(1.0) if constant else None)

@@ -153,8 +153,9 @@ def test_a_wall_seen_obliquely_by_a_coarse_lidar_stays_one_segment():
 def test_a_bank_with_the_track_layer_reports_moving_tracks_with_ids_covariances_and_frames():
     from detector import Bank, BankConfig
 
-    config = BankConfig.lidar(track_layer={})
-    assert config.track_layer == TrackLayerConfig() and BankConfig.lidar().track_layer is None
+    config = BankConfig.lidar()
+    assert config.track_layer == TrackLayerConfig() and BankConfig.lidar(track_layer={}) == config
+    assert BankConfig.paper_laserscan().track_layer is None and BankConfig.camera().track_layer is None
     assert BankConfig.from_dict(config.to_dict()) == config
     with pytest.raises(ValueError, match="unknown TrackLayerConfig field"):
         BankConfig.lidar(track_layer={"legs": True})
@@ -196,3 +197,21 @@ def test_an_object_across_the_seam_of_a_full_circle_is_one_segment():
     assert first > N - 30 and last < 30  # from before the seam to after it
     assert measured.positions[0] == pytest.approx([2.0, 0.0], abs=0.03)
     assert measured.widths[0] == pytest.approx(0.6, abs=0.05)
+
+
+def test_the_track_layer_keeps_the_frame_of_its_first_scan_and_coasts_through_scans_without_it():
+    from detector import Bank, BankConfig
+
+    bank = Bank(BankConfig.lidar(track_layer={}), angle_min=-math.pi, angle_increment=INC, n_points=N,
+                range_min=0.1, range_max=8.0)
+    scans = list(walk(steps=40))
+    for k, (t, truth, sensor, ranges) in enumerate(scans[:30]):
+        out = bank.add_scan(t, ranges, poses={"odom": sensor})
+    before = set(out.track_ids.tolist())
+    assert len(before) >= 2
+    t, truth, sensor, ranges = scans[30]
+    out = bank.add_scan(t, ranges)  # no odom pose: the scan cannot be placed, the tracks coast
+    assert set(out.track_ids.tolist()) <= before and len(out) >= 2
+    assert (bank.track_layer.tracker.update.__self__ is bank.track_layer.tracker) and len(bank.track_layer.measured) == 0
+    later = bank.add_scan(scans[31][0], scans[31][3], poses={"odom": scans[31][2]})
+    assert set(later.track_ids.tolist()) & before
