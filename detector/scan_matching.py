@@ -94,8 +94,9 @@ def _match(ref: _Reference, current: np.ndarray, initial: Pose2D, config: MatchC
     x, y, yaw = (float(v) for v in initial)
     pairs, rms, shrunk = 0, math.inf, 0
     for iteration in range(1, config.max_iterations + 1):
-        # The association gate shrinks over SHRINK_STEPS iterations; a match settled at a wider
-        # gate goes straight to the narrowest, and only there may it stop.
+        # The association gate shrinks over SHRINK_STEPS iterations; a match nearly settled (steps
+        # under ten times the tolerance) at a wider gate goes straight to the narrowest, and only
+        # there may it stop.
         shrunk += 1
         narrowest = shrunk >= SHRINK_STEPS
         gate = config.max_distance + (config.min_distance - config.max_distance) * min(1.0, shrunk / SHRINK_STEPS)
