@@ -288,18 +288,18 @@ def test_a_json_config_is_used_for_the_banks(
     scene: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     config = tmp_path / "bank.json"
-    config.write_text(json.dumps({"bank_size": 3, "th_conf_min": 0.0}))
+    config.write_text(json.dumps({"bank_size": 3, "th_conf_min": 0.0, "track_layer": None}))
     status, stdout, _ = run_detect([str(scene), "--topic", "/scan", "--config", str(config), *STILL], capsys)
     assert status == 0
     assert "/scan [LaserScan, frame laser, bank 3]" in stdout
-    # a bank of 3 reports from the third scan on
+    # a bank of 3 reports from the third scan on (Algorithm 1's report: no track layer confirming tracks first)
     assert summary_numbers(stdout)["topics"]["/scan"][2] == 28
 
 
 def test_json_lines_go_to_standard_output_and_the_summary_to_standard_error(
     scene: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    status, stdout, stderr = run_detect([str(scene), "--topic", "/scan", "--out", "-"], capsys)
+    status, stdout, stderr = run_detect([str(scene), "--topic", "/scan", "--out", "-", *STILL], capsys)
     assert status == 0
     lines = [json.loads(line) for line in stdout.splitlines()]
     assert lines and summary_numbers(stderr)["arrays"] == len(lines)

@@ -183,7 +183,7 @@ def test_a_bad_message_late_in_a_run_is_skipped_and_counted_per_topic(
             raw = bytes(STORE.serialize_cdr(_scan(stamp, ranges_at(stamp)), "sensor_msgs/msg/LaserScan"))
             writer.write(others, round(stamp * 1e9) + 1, raw)
             writer.write(scans, round(stamp * 1e9), raw[:4] + b"\xff" * 12 if k == 27 else raw)
-    status, stdout, stderr = run_detect([str(path)], capsys)
+    status, stdout, stderr = run_detect([str(path), *STILL], capsys)
     assert status == 0 and stderr == ""
     topics = summary_numbers(stdout)["topics"]
     assert topics["/scan"][0] == 29 and topics["/other_scan"][0] == 30

@@ -166,7 +166,8 @@ def test_a_failing_scan_match_leaves_those_scans_without_odom_and_map_and_says_s
 ) -> None:
     scene = tmp_path / "round_room"
     write_scene(scene, cloud=True)  # a round wall: the sensor's turn is free, matches fail
-    status, stdout, _ = run_detect([str(scene)], capsys)
+    # the paper's preset reports objects in the scans without a map pose too (the track layer's coasts)
+    status, stdout, _ = run_detect([str(scene), "--config", "paper"], capsys)
     assert status == 0
     odom = re.search(r"^  odom: scan matching of this topic's scans \(no odom in the tf tree\); (\d+) posed, "
                      r"(\d+) without a pose \(first t = [\d.]+ s: scan matching failed", stdout, re.MULTILINE)
