@@ -44,7 +44,7 @@ import numpy as np
 from detector.validation import check_number
 
 if TYPE_CHECKING:
-    from detector import BankConfig
+    from detector import BankConfig, MovingObjectArray
     from detector.bag import BagTopic
 
 DEFAULT_TRUTH_TOPIC = "/ground_truth_people_tracks"
@@ -463,11 +463,9 @@ def run_detector(reader: Any, scans: BagTopic, config: BankConfig) -> Detections
     )
 
 
-def _track_ids(array: Any) -> np.ndarray | None:
+def _track_ids(array: MovingObjectArray) -> np.ndarray | None:
     """The detector's track ids of an array's objects, when it reports them."""
-    ids = getattr(array, "track_ids", None)
-    if ids is None and getattr(array[0], "track_id", None) is not None:
-        ids = [obj.track_id for obj in array]
+    ids = array.track_ids
     return None if ids is None else np.asarray(ids, dtype=np.int64)
 
 

@@ -137,11 +137,20 @@ def test_a_walker_the_detector_sees_is_matched_in_every_scan_after_the_bank_fill
     # The detector sees the near side of a 0.25 m disc and estimates its centre from it.
     assert m.motp < 0.1
     assert m.velocity_error_median is not None and m.velocity_error_median < 0.2
-    # Fresh ids per scan: every match after the first is an identity switch, and MOTA pays for them.
-    assert not result.detections.track_ids
-    assert m.switches == m.matches - 1
+    # The track layer's ids: one walker, one id, no identity switch.
+    assert result.detections.track_ids and len(set(result.detections.ids.tolist())) == 1
+    assert m.switches == 0
     assert m.mota == pytest.approx(1 - (m.misses + m.false_reports + m.switches) / SCANS)
     assert m.moda == pytest.approx(1 - (m.misses + m.false_reports) / SCANS)
+
+
+def test_detections_without_track_ids_get_fresh_ids_and_switch_every_scan(tmp_path: Path) -> None:
+    """Algorithm 1 (the paper's settings) reports no tracks: every match after the first is a switch."""
+    result = bench_recording(write_bag(tmp_path / "walk.bag"), config="paper")
+    m = result.metrics
+    assert not result.detections.track_ids and m.matches > 0
+    assert m.switches == m.matches - 1
+    assert m.mota == pytest.approx(1 - (m.misses + m.false_reports + m.switches) / SCANS)
 
 
 def test_a_person_behind_the_wall_is_missed_in_every_scan(tmp_path: Path) -> None:
