@@ -36,19 +36,17 @@ from typing import Any, ClassVar, Literal, Mapping
 
 import numpy as np
 
-from detector.compile import COMPILED, njit
+from detector import track_kernels as tk
+from detector.compile import COMPILED
 from detector.frames import Pose2D
-from detector.reporting import circle_centre, circle_radius
 from detector.scan_geometry import ScanGeometry
 from detector.static_memory import StaticMemory, StaticMemoryConfig
 from detector.tracks import TrackArray, TrackConfig, Tracker, moving_confidence
 from detector.validation import check_bool, check_choice, check_int, check_number, from_mapping
 
 
-_NO_INDEX = np.zeros(0, dtype=np.intp)
+_NO_MOTION = np.zeros(3)
 Report = Literal["moving", "people"]
-ROUND = 0.15
-"""A segment whose centroid lies this share of its width in front of its chord is round (a half circle: 0.32)."""
 
 
 @dataclass(frozen=True)
@@ -157,7 +155,8 @@ class TrackLayer:
         self.config = config
         self.geometry = ScanGeometry(float(angle_min), float(angle_increment), int(n_points))
         angles = self.geometry.angles()
-        self._directions = np.stack((np.cos(angles), np.sin(angles)), axis=1)
+        self._cos, self._sin = np.cos(angles), np.sin(angles)
+        self._directions = np.stack((self._cos, self._sin), axis=1)
         self.range_min, self.range_max = float(range_min), float(range_max)
         self.tracker = Tracker(config.tracks)
         self.memory = StaticMemory(config.static) if config.static is not None else None
@@ -229,28 +228,24 @@ class TrackLayer:
             raise ValueError(f"stamp {stamp} is not after the previous one ({self.tracker.stamp})")
         motion = self._sensor_motion(stamp, pose) if time_increment else None
         self._last_pose = (stamp, pose)
-        with np.errstate(invalid="ignore"):
-            valid = np.isfinite(r) & (r >= max(self.range_min, 1e-6)) & (r <= self.range_max)
-        beam = np.flatnonzero(valid)
-        points = r[beam, None] * self._directions[beam]  # sensor frame, in beam order
+        g, config = self.geometry, self.config
+        beam, points = (tk.scan_returns if COMPILED else tk.scan_returns_arrays)(
+            r, self._cos, self._sin, max(self.range_min, 1e-6), self.range_max, g.sees_360,
+            _NO_MOTION if motion is None else motion, time_increment if motion is not None else 0.0,
+        )
         c, s = math.cos(yaw), math.sin(yaw)
         rotation = np.array([[c, -s], [s, c]])
         memory = self.memory if pose is not None else None  # what stands still is only known in a world frame
-        if motion is not None:  # each return where the sensor was when its beam was taken
-            points = _swept(points, motion, time_increment * beam)
         returns = points @ rotation.T + (x, y) if memory is not None else points
-        config = self.config
-        if self.geometry.sees_360:  # start the circle at its widest gap, which no segment spans
-            beam, points, returns = _from_widest_gap(beam, points, returns, self.geometry.n_points)
-        labels, size, mean, first, last, closest = (_segments if COMPILED else _segments_arrays)(
-            points, r[beam % self.geometry.n_points], beam, config.cluster_distance,
-            config.cluster_distance_max, abs(self.geometry.angle_increment) / math.sin(config.grazing_angle),
+        labels, size, mean, first, last, closest = (tk.segments if COMPILED else tk.segments_arrays)(
+            points, r[beam % g.n_points], beam, config.cluster_distance, config.cluster_distance_max,
+            abs(g.angle_increment) / math.sin(config.grazing_angle),
         )
-        beam = beam % self.geometry.n_points
+        beam = beam % g.n_points
         count = len(size)
         width = np.hypot(*(points[last] - points[first]).T)
         # a segment over more than half a turn surrounds the sensor: never an object
-        half_turn = ((beam[last] - beam[first]) % self.geometry.n_points + 1) * abs(self.geometry.angle_increment)
+        half_turn = ((beam[last] - beam[first]) % g.n_points + 1) * abs(g.angle_increment)
         keep = (size >= config.min_beams) & (width <= config.max_width) & (half_turn <= math.pi)
         if memory is not None:
             # what a moving track is about to meet is its object: it neither builds nor meets the static memory
@@ -260,8 +255,10 @@ class TrackLayer:
             static = np.bincount(labels[candidate], weights=memory.static(returns[candidate]), minlength=count)
             keep &= guarded | (static < memory.config.static_share * size)
         first, last, closest = first[keep], last[keep], closest[keep]
-        shapes = (_shapes if COMPILED else _shapes_arrays)(points, mean[keep], first, last, beam, r, self.geometry.n_points, self.geometry.sees_360,
-                         abs(self.geometry.angle_increment), config.radius_max, config.leg_width, self.range_min)
+        shapes = (tk.shapes if COMPILED else tk.shapes_arrays)(
+            points, mean[keep], first, last, beam, r, g.n_points, g.sees_360, abs(g.angle_increment),
+            config.radius_max, config.leg_width, self.range_min,
+        )
         centres, hidden, depth = shapes[0] @ rotation.T + (x, y), shapes[1], shapes[2]
         ends = np.stack((beam[first], beam[last]), axis=1)
         chord = (points[last] - points[first]) @ rotation.T
@@ -295,28 +292,12 @@ class TrackLayer:
         """Closest pairs of legs first; unpaired legs and other segments pass alone."""
         config = self.config
         is_leg = widths <= config.leg_width if config.pair_legs else np.zeros(len(widths), dtype=bool)
-        first, second = self._pairs(centres, np.flatnonzero(is_leg))
+        legs = np.flatnonzero(is_leg)
+        first, second = (tk.pair_legs if COMPILED else tk.pair_legs_arrays)(centres, legs, config.pair_distance)
         alone = np.ones(len(centres), dtype=bool)
         alone[first], alone[second] = False, False
         single = np.flatnonzero(alone)
         return self._measurements(first, second, single, centres, widths, ends, closest, is_leg, ranges, along)
-
-    def _pairs(self, centres: np.ndarray, legs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pairs of legs (indices into ``centres``), the closest first, each leg in one pair at most."""
-        if legs.size < 2:
-            return _NO_INDEX, _NO_INDEX
-        d = np.hypot(*(centres[legs, None, :] - centres[None, legs, :]).transpose(2, 0, 1))
-        i, j = np.triu_indices(legs.size, 1)
-        close = np.flatnonzero(d[i, j] <= self.config.pair_distance)
-        paired: set[int] = set()
-        first, second = [], []
-        for k in close[np.argsort(d[i[close], j[close]], kind="stable")].tolist():
-            a, b = int(legs[i[k]]), int(legs[j[k]])
-            if a not in paired and b not in paired:
-                paired.update((a, b))
-                first.append(a)
-                second.append(b)
-        return np.array(first, dtype=np.intp), np.array(second, dtype=np.intp)
 
     def _measurements(self, first: np.ndarray, second: np.ndarray, single: np.ndarray, centres: np.ndarray,
                       widths: np.ndarray, ends: np.ndarray, closest: np.ndarray, is_leg: np.ndarray,
@@ -345,194 +326,15 @@ class TrackLayer:
         )
 
 
-@njit
-def _segments(
-    points: np.ndarray, ranges: np.ndarray, beam: np.ndarray, distance_min: float, distance_max: float,
-    spacing: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Segments of the returns ``points`` (M, 2), in beam order (beams ``beam``, ranges ``ranges``; on a
-    full circle the order may start anywhere, ``beam`` counting on across the seam).
-
-    Consecutive returns ``k`` beams apart start a new segment when farther apart than
-    ``ranges * k * spacing`` clipped to [distance_min, distance_max]. Returns each return's label, and
-    per segment its size, mean point, first and last return and nearest return.
-    """
-    m = points.shape[0]
-    labels = np.zeros(m, dtype=np.intp)
-    label = 0
-    for j in range(1, m):
-        gap = math.hypot(points[j, 0] - points[j - 1, 0], points[j, 1] - points[j - 1, 1])
-        limit = min(max(ranges[j - 1] * (beam[j] - beam[j - 1]) * spacing, distance_min), distance_max)
-        if gap > limit:
-            label += 1
-        labels[j] = label
-    count = label + 1 if m else 0
-    size = np.zeros(count, dtype=np.intp)
-    mean = np.zeros((count, 2))
-    first = np.full(count, -1, dtype=np.intp)
-    last = np.zeros(count, dtype=np.intp)
-    nearest = np.zeros(count, dtype=np.intp)
-    for j in range(m):
-        k = labels[j]
-        if size[k] == 0 or ranges[j] < ranges[nearest[k]]:
-            nearest[k] = j
-        if first[k] < 0:
-            first[k] = j
-        size[k] += 1
-        mean[k, 0] += points[j, 0]
-        mean[k, 1] += points[j, 1]
-        last[k] = j
-    for k in range(count):
-        mean[k, 0] /= size[k]
-        mean[k, 1] /= size[k]
-    return labels, size, mean, first, last, nearest
-
-
-def _segments_arrays(
-    points: np.ndarray, ranges: np.ndarray, beam: np.ndarray, distance_min: float, distance_max: float,
-    spacing: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_segments` with whole-array operations (the path without numba)."""
-    m = len(points)
-    if m == 0:
-        none = np.zeros(0, dtype=np.intp)
-        return none, none, np.zeros((0, 2)), none, none, none
-    limit = np.clip(ranges[:-1] * np.diff(beam) * spacing, distance_min, distance_max)
-    labels = np.concatenate(([0], np.cumsum(np.hypot(*np.diff(points, axis=0).T) > limit))).astype(np.intp)
-    count = int(labels[-1]) + 1
-    size = np.bincount(labels, minlength=count)
-    mean = np.stack([np.bincount(labels, weights=points[:, i], minlength=count) for i in (0, 1)], axis=1)
-    starts = np.flatnonzero(np.diff(labels, prepend=-1))
-    last = np.append(starts[1:] - 1, m - 1)
-    order = np.lexsort((ranges, labels))  # by segment, nearest first
-    nearest = order[np.flatnonzero(np.diff(labels[order], prepend=-1))]
-    return labels, size, mean / size[:, None], starts, last, nearest
-
-
-def _shapes_arrays(
-    points: np.ndarray, means: np.ndarray, first: np.ndarray, last: np.ndarray, beam: np.ndarray,
-    ranges: np.ndarray, n: int, wraps: bool, step: float, radius_max: float, leg_width: float, range_min: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_shapes` with whole-array operations (the path without numba)."""
-    start = points[first]
-    chord = points[last] - start
-    width = np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-9)
-    bulge = (chord[:, 0] * (means[:, 1] - start[:, 1]) - chord[:, 1] * (means[:, 0] - start[:, 0])) / width
-    towards_sensor = (chord[:, 0] * -start[:, 1] - chord[:, 1] * -start[:, 0]) / width
-    round_ = (width <= leg_width) | (bulge * np.copysign(1.0, towards_sensor) >= ROUND * width)
-    spanned = (beam[last] - beam[first]) % n + 1
-    sin_p = np.sin(np.minimum(0.5 * step * spanned, 0.5 * math.pi - 1e-6))
-    c = np.maximum(np.hypot(means[:, 0], means[:, 1]), 1e-9)
-    radius = np.minimum(c / (1.0 - _shortfall(sin_p)) * sin_p, radius_max)
-    distance = c + 0.8 * radius
-    for _ in range(2):  # circle_centre's fixed point
-        distance = c + distance * _shortfall(np.minimum(radius / distance, 1.0))
-    circles = means * (distance / c)[:, None]
-    hidden = ~round_ & (_beyond_hidden_arrays(beam[first], -1, ranges, n, wraps, range_min)
-                        | _beyond_hidden_arrays(beam[last], 1, ranges, n, wraps, range_min))
-    depth = np.where(hidden, np.hypot(*(circles - means).T), 0.0)
-    return np.where(round_[:, None], circles, means), hidden, depth
-
-
-def _shortfall(sin_p: np.ndarray) -> np.ndarray:
-    """:func:`detector.reporting.shortfall` of arrays."""
-    t = np.arccos(np.clip(sin_p, 0.0, 1.0))
-    return 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
-
-
-def _beyond_hidden_arrays(end: np.ndarray, step: int, ranges: np.ndarray, n: int, wraps: bool,
-                          range_min: float) -> np.ndarray:
-    """:func:`_beyond_hidden` of arrays."""
-    beyond = end + step
-    outside = np.zeros(len(end), dtype=bool) if wraps else (beyond < 0) | (beyond >= n)
-    r = ranges[beyond % n]
-    with np.errstate(invalid="ignore"):
-        return outside | ~(np.isfinite(r) & (r >= range_min) & (r >= ranges[end]))
-
-
-def _from_widest_gap(beam: np.ndarray, points: np.ndarray, returns: np.ndarray, n: int
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A full circle's returns in beam order from just after the widest jump between neighbouring returns
-    (the seam included); the beams past the seam counted on from ``n``."""
-    if len(beam) < 2:
-        return beam, points, returns
-    jump = np.hypot(*(points - np.roll(points, 1, axis=0)).T)  # jump[j]: from return j-1 to return j
-    start = int(np.argmax(jump))
-    order = np.roll(np.arange(len(beam)), -start)
-    return np.where(order < start, beam[order] + n, beam[order]), points[order], returns[order]
-
-
 def _middle(beams: np.ndarray, n: int) -> np.ndarray:
     """The middle beam of each (first, last) pair, the short way round."""
     return (beams[:, 0] + ((beams[:, 1] - beams[:, 0]) % n) / 2.0) % n
-
-
-def _swept(points: np.ndarray, motion: np.ndarray, delay: np.ndarray) -> np.ndarray:
-    """Sensor-frame points (N, 2) taken ``delay`` (N,) s after the stamp by a sensor moving at ``motion``
-    (vx, vy, yaw rate, its own frame), in the sensor frame at the stamp."""
-    turn = motion[2] * delay
-    c, s = np.cos(turn), np.sin(turn)
-    x, y = points[:, 0], points[:, 1]
-    return np.stack((c * x - s * y + motion[0] * delay, s * x + c * y + motion[1] * delay), axis=1)
 
 
 def _along(chord: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """(K, 2, 2) covariances of ``sigma`` (m) along each chord (K, 2), none across."""
     u = chord / np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-9)[:, None]
     return (sigma**2)[:, None, None] * (u[:, :, None] * u[:, None, :])
-
-
-@njit
-def _shapes(
-    points: np.ndarray, means: np.ndarray, first: np.ndarray, last: np.ndarray, beam: np.ndarray,
-    ranges: np.ndarray, n: int, wraps: bool, step: float, radius_max: float, leg_width: float, range_min: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each segment's centre (sensor frame), whether it is flat with a hidden end, and how deep its centre
-    may then lie.
-
-    Legs, and segments whose returns bulge toward the sensor as a circle's do
-    (their mean at least ``ROUND`` of their width in front of the chord between
-    their ends), are circles: their centre is that of the circle of the radius
-    their angular extent gives (the beams they span, dropouts included; at most
-    ``radius_max``) whose visible arc has their mean as its centroid. Other
-    segments are flat (walls and pieces of them), centred on their mean; their
-    end is hidden when the beam beyond it has no return, a nearer one, or lies
-    outside the view; such a segment may be a round object partly hidden, whose
-    centre lies deeper by ``depth``, the push of the circle model (else 0).
-    """
-    k = first.shape[0]
-    centres = means.copy()
-    hidden = np.zeros(k, dtype=np.bool_)
-    depth = np.zeros(k)
-    for s in range(k):
-        fx, fy = points[first[s], 0], points[first[s], 1]
-        cx, cy = points[last[s], 0] - fx, points[last[s], 1] - fy
-        width = max(math.hypot(cx, cy), 1e-9)
-        mx, my = means[s, 0], means[s, 1]
-        bulge = (cx * (my - fy) - cy * (mx - fx)) / width  # signed distance from the chord's line
-        towards_sensor = (cx * -fy - cy * -fx) / width
-        spanned = (beam[last[s]] - beam[first[s]]) % n + 1
-        ox, oy = circle_centre(mx, my, circle_radius(mx, my, spanned, step, radius_max))
-        if width <= leg_width or bulge * math.copysign(1.0, towards_sensor) >= ROUND * width:
-            centres[s, 0], centres[s, 1] = ox, oy
-        else:
-            hidden[s] = (_beyond_hidden(beam[first[s]], -1, ranges, n, wraps, range_min)
-                         or _beyond_hidden(beam[last[s]], 1, ranges, n, wraps, range_min))
-            if hidden[s]:  # a round object partly hidden may look flat: its centre may lie this much deeper
-                depth[s] = math.hypot(ox - mx, oy - my)
-    return centres, hidden, depth
-
-
-@njit
-def _beyond_hidden(end: int, step: int, ranges: np.ndarray, n: int, wraps: bool, range_min: float) -> bool:
-    """Whether the beam past a segment's end has no return or a nearer one, or lies outside the view."""
-    beyond = end + step
-    if wraps:
-        beyond %= n
-    elif beyond < 0 or beyond >= n:
-        return True
-    r = ranges[beyond]
-    return not (math.isfinite(r) and r >= range_min and r >= ranges[end])
 
 
 __all__ = ["Measurements", "TrackLayer", "TrackLayerConfig"]

@@ -1,0 +1,302 @@
+"""The track layer's loops over a scan's returns and segments: compiled with numba, with whole-array twins.
+
+Each compiled loop (:mod:`detector.compile`) has a twin of whole-array numpy
+operations with the same arguments and results, which the track layer runs
+without numba (``MOF_NO_NUMBA=1``, or numba not installed); a test checks
+that both give the same objects.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from detector.compile import njit
+from detector.reporting import circle_centre, circle_radius
+
+ROUND = 0.15
+"""A segment whose centroid lies this share of its width in front of its chord is round (a half circle: 0.32)."""
+
+
+@njit
+def scan_returns(
+    ranges: np.ndarray, cos: np.ndarray, sin: np.ndarray, range_min: float, range_max: float, wraps: bool,
+    motion: np.ndarray, time_increment: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The returns of a scan: their beams and points (sensor frame), in beam order.
+
+    A return is a finite range within [range_min, range_max]. With a
+    ``time_increment``, each point is placed where the sensor, moving at
+    ``motion`` (vx, vy, yaw rate, its own frame), was when it took the beam.
+    On a full circle (``wraps``) the order starts just after the widest jump
+    between neighbouring returns, the seam included, which no segment spans;
+    the beams after the seam count on from ``n``.
+    """
+    n = ranges.shape[0]
+    beam = np.empty(n, dtype=np.intp)
+    m = 0
+    for i in range(n):
+        r = ranges[i]
+        if math.isfinite(r) and range_min <= r <= range_max:
+            beam[m] = i
+            m += 1
+    points = np.empty((m, 2))
+    for j in range(m):
+        i = beam[j]
+        x, y = ranges[i] * cos[i], ranges[i] * sin[i]
+        if time_increment != 0.0:
+            delay = time_increment * i
+            c, s = math.cos(motion[2] * delay), math.sin(motion[2] * delay)
+            x, y = c * x - s * y + motion[0] * delay, s * x + c * y + motion[1] * delay
+        points[j, 0], points[j, 1] = x, y
+    if not wraps or m < 2:
+        return beam[:m].copy(), points
+    start, widest = 0, -1.0
+    for j in range(m):
+        jump = math.hypot(points[j, 0] - points[j - 1, 0], points[j, 1] - points[j - 1, 1])  # j - 1 = -1: the last
+        if jump > widest:
+            start, widest = j, jump
+    ordered, placed = np.empty(m, dtype=np.intp), np.empty((m, 2))
+    for k in range(m):
+        j = (start + k) % m
+        ordered[k] = beam[j] + (n if start + k >= m else 0)
+        placed[k, 0], placed[k, 1] = points[j, 0], points[j, 1]
+    return ordered, placed
+
+
+def scan_returns_arrays(
+    ranges: np.ndarray, cos: np.ndarray, sin: np.ndarray, range_min: float, range_max: float, wraps: bool,
+    motion: np.ndarray, time_increment: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`scan_returns` with whole-array operations."""
+    with np.errstate(invalid="ignore"):
+        beam = np.flatnonzero(np.isfinite(ranges) & (ranges >= range_min) & (ranges <= range_max))
+    points = np.stack((ranges[beam] * cos[beam], ranges[beam] * sin[beam]), axis=1)
+    if time_increment != 0.0:
+        points = swept(points, motion, time_increment * beam)
+    if not wraps or len(beam) < 2:
+        return beam, points
+    return from_widest_gap(beam, points, ranges.shape[0])
+
+
+@njit
+def pair_legs(centres: np.ndarray, legs: np.ndarray, pair_distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of legs (indices into ``centres`` of the ``legs``), the closest first, each leg in one pair at most."""
+    count = legs.shape[0]
+    distance, a, b = np.empty(count * count), np.empty(count * count, dtype=np.intp), np.empty(count * count, dtype=np.intp)
+    k = 0
+    for i in range(count):
+        for j in range(i + 1, count):
+            d = math.hypot(centres[legs[i], 0] - centres[legs[j], 0], centres[legs[i], 1] - centres[legs[j], 1])
+            if d <= pair_distance:
+                distance[k], a[k], b[k] = d, legs[i], legs[j]
+                k += 1
+    used = np.zeros(centres.shape[0], dtype=np.bool_)
+    first, second = np.empty(count, dtype=np.intp), np.empty(count, dtype=np.intp)
+    pairs = 0
+    for p in np.argsort(distance[:k], kind="mergesort"):
+        if not (used[a[p]] or used[b[p]]):
+            used[a[p]] = used[b[p]] = True
+            first[pairs], second[pairs] = a[p], b[p]
+            pairs += 1
+    return first[:pairs].copy(), second[:pairs].copy()
+
+
+def pair_legs_arrays(centres: np.ndarray, legs: np.ndarray, pair_distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pair_legs` with whole-array operations (and a loop over the close pairs)."""
+    none = np.zeros(0, dtype=np.intp)
+    if legs.size < 2:
+        return none, none
+    d = np.hypot(*(centres[legs, None, :] - centres[None, legs, :]).transpose(2, 0, 1))
+    i, j = np.triu_indices(legs.size, 1)
+    close = np.flatnonzero(d[i, j] <= pair_distance)
+    paired: set[int] = set()
+    first, second = [], []
+    for k in close[np.argsort(d[i[close], j[close]], kind="stable")].tolist():
+        a, b = int(legs[i[k]]), int(legs[j[k]])
+        if a not in paired and b not in paired:
+            paired.update((a, b))
+            first.append(a)
+            second.append(b)
+    return np.array(first, dtype=np.intp), np.array(second, dtype=np.intp)
+
+
+@njit
+def segments(
+    points: np.ndarray, ranges: np.ndarray, beam: np.ndarray, distance_min: float, distance_max: float,
+    spacing: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Segments of the returns ``points`` (M, 2), in beam order (beams ``beam``, ranges ``ranges``; on a
+    full circle the order may start anywhere, ``beam`` counting on across the seam).
+
+    Consecutive returns ``k`` beams apart start a new segment when farther apart than
+    ``ranges * k * spacing`` clipped to [distance_min, distance_max]. Returns each return's label, and
+    per segment its size, mean point, first and last return and nearest return.
+    """
+    m = points.shape[0]
+    labels = np.zeros(m, dtype=np.intp)
+    label = 0
+    for j in range(1, m):
+        gap = math.hypot(points[j, 0] - points[j - 1, 0], points[j, 1] - points[j - 1, 1])
+        limit = min(max(ranges[j - 1] * (beam[j] - beam[j - 1]) * spacing, distance_min), distance_max)
+        if gap > limit:
+            label += 1
+        labels[j] = label
+    count = label + 1 if m else 0
+    size = np.zeros(count, dtype=np.intp)
+    mean = np.zeros((count, 2))
+    first = np.full(count, -1, dtype=np.intp)
+    last = np.zeros(count, dtype=np.intp)
+    nearest = np.zeros(count, dtype=np.intp)
+    for j in range(m):
+        k = labels[j]
+        if size[k] == 0 or ranges[j] < ranges[nearest[k]]:
+            nearest[k] = j
+        if first[k] < 0:
+            first[k] = j
+        size[k] += 1
+        mean[k, 0] += points[j, 0]
+        mean[k, 1] += points[j, 1]
+        last[k] = j
+    for k in range(count):
+        mean[k, 0] /= size[k]
+        mean[k, 1] /= size[k]
+    return labels, size, mean, first, last, nearest
+
+
+def segments_arrays(
+    points: np.ndarray, ranges: np.ndarray, beam: np.ndarray, distance_min: float, distance_max: float,
+    spacing: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_segments` with whole-array operations (the path without numba)."""
+    m = len(points)
+    if m == 0:
+        none = np.zeros(0, dtype=np.intp)
+        return none, none, np.zeros((0, 2)), none, none, none
+    limit = np.clip(ranges[:-1] * np.diff(beam) * spacing, distance_min, distance_max)
+    labels = np.concatenate(([0], np.cumsum(np.hypot(*np.diff(points, axis=0).T) > limit))).astype(np.intp)
+    count = int(labels[-1]) + 1
+    size = np.bincount(labels, minlength=count)
+    mean = np.stack([np.bincount(labels, weights=points[:, i], minlength=count) for i in (0, 1)], axis=1)
+    starts = np.flatnonzero(np.diff(labels, prepend=-1))
+    last = np.append(starts[1:] - 1, m - 1)
+    order = np.lexsort((ranges, labels))  # by segment, nearest first
+    nearest = order[np.flatnonzero(np.diff(labels[order], prepend=-1))]
+    return labels, size, mean / size[:, None], starts, last, nearest
+
+
+def shapes_arrays(
+    points: np.ndarray, means: np.ndarray, first: np.ndarray, last: np.ndarray, beam: np.ndarray,
+    ranges: np.ndarray, n: int, wraps: bool, step: float, radius_max: float, leg_width: float, range_min: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_shapes` with whole-array operations (the path without numba)."""
+    start = points[first]
+    chord = points[last] - start
+    width = np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-9)
+    bulge = (chord[:, 0] * (means[:, 1] - start[:, 1]) - chord[:, 1] * (means[:, 0] - start[:, 0])) / width
+    towards_sensor = (chord[:, 0] * -start[:, 1] - chord[:, 1] * -start[:, 0]) / width
+    round_ = (width <= leg_width) | (bulge * np.copysign(1.0, towards_sensor) >= ROUND * width)
+    spanned = (beam[last] - beam[first]) % n + 1
+    sin_p = np.sin(np.minimum(0.5 * step * spanned, 0.5 * math.pi - 1e-6))
+    c = np.maximum(np.hypot(means[:, 0], means[:, 1]), 1e-9)
+    radius = np.minimum(c / (1.0 - shortfall_arrays(sin_p)) * sin_p, radius_max)
+    distance = c + 0.8 * radius
+    for _ in range(2):  # circle_centre's fixed point
+        distance = c + distance * shortfall_arrays(np.minimum(radius / distance, 1.0))
+    circles = means * (distance / c)[:, None]
+    hidden = ~round_ & (beyond_hidden_arrays(beam[first], -1, ranges, n, wraps, range_min)
+                        | beyond_hidden_arrays(beam[last], 1, ranges, n, wraps, range_min))
+    depth = np.where(hidden, np.hypot(*(circles - means).T), 0.0)
+    return np.where(round_[:, None], circles, means), hidden, depth
+
+
+def shortfall_arrays(sin_p: np.ndarray) -> np.ndarray:
+    """:func:`detector.reporting.shortfall` of arrays."""
+    t = np.arccos(np.clip(sin_p, 0.0, 1.0))
+    return 0.5 * sin_p * (sin_p + t / np.maximum(np.sin(t), 1e-9))
+
+
+def beyond_hidden_arrays(end: np.ndarray, step: int, ranges: np.ndarray, n: int, wraps: bool,
+                          range_min: float) -> np.ndarray:
+    """:func:`_beyond_hidden` of arrays."""
+    beyond = end + step
+    outside = np.zeros(len(end), dtype=bool) if wraps else (beyond < 0) | (beyond >= n)
+    r = ranges[beyond % n]
+    with np.errstate(invalid="ignore"):
+        return outside | ~(np.isfinite(r) & (r >= range_min) & (r >= ranges[end]))
+
+
+def from_widest_gap(beam: np.ndarray, points: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A full circle's returns in beam order from just after the widest jump between neighbouring returns
+    (the seam included); the beams past the seam counted on from ``n``."""
+    jump = np.hypot(*(points - np.roll(points, 1, axis=0)).T)  # jump[j]: from return j-1 to return j
+    start = int(np.argmax(jump))
+    order = np.roll(np.arange(len(beam)), -start)
+    return np.where(order < start, beam[order] + n, beam[order]), points[order]
+
+
+def swept(points: np.ndarray, motion: np.ndarray, delay: np.ndarray) -> np.ndarray:
+    """Sensor-frame points (N, 2) taken ``delay`` (N,) s after the stamp by a sensor moving at ``motion``
+    (vx, vy, yaw rate, its own frame), in the sensor frame at the stamp."""
+    turn = motion[2] * delay
+    c, s = np.cos(turn), np.sin(turn)
+    x, y = points[:, 0], points[:, 1]
+    return np.stack((c * x - s * y + motion[0] * delay, s * x + c * y + motion[1] * delay), axis=1)
+
+
+@njit
+def shapes(
+    points: np.ndarray, means: np.ndarray, first: np.ndarray, last: np.ndarray, beam: np.ndarray,
+    ranges: np.ndarray, n: int, wraps: bool, step: float, radius_max: float, leg_width: float, range_min: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each segment's centre (sensor frame), whether it is flat with a hidden end, and how deep its centre
+    may then lie.
+
+    Legs, and segments whose returns bulge toward the sensor as a circle's do
+    (their mean at least ``ROUND`` of their width in front of the chord between
+    their ends), are circles: their centre is that of the circle of the radius
+    their angular extent gives (the beams they span, dropouts included; at most
+    ``radius_max``) whose visible arc has their mean as its centroid. Other
+    segments are flat (walls and pieces of them), centred on their mean; their
+    end is hidden when the beam beyond it has no return, a nearer one, or lies
+    outside the view; such a segment may be a round object partly hidden, whose
+    centre lies deeper by ``depth``, the push of the circle model (else 0).
+    """
+    k = first.shape[0]
+    centres = means.copy()
+    hidden = np.zeros(k, dtype=np.bool_)
+    depth = np.zeros(k)
+    for s in range(k):
+        fx, fy = points[first[s], 0], points[first[s], 1]
+        cx, cy = points[last[s], 0] - fx, points[last[s], 1] - fy
+        width = max(math.hypot(cx, cy), 1e-9)
+        mx, my = means[s, 0], means[s, 1]
+        bulge = (cx * (my - fy) - cy * (mx - fx)) / width  # signed distance from the chord's line
+        towards_sensor = (cx * -fy - cy * -fx) / width
+        spanned = (beam[last[s]] - beam[first[s]]) % n + 1
+        ox, oy = circle_centre(mx, my, circle_radius(mx, my, spanned, step, radius_max))
+        if width <= leg_width or bulge * math.copysign(1.0, towards_sensor) >= ROUND * width:
+            centres[s, 0], centres[s, 1] = ox, oy
+        else:
+            hidden[s] = (beyond_hidden(beam[first[s]], -1, ranges, n, wraps, range_min)
+                         or beyond_hidden(beam[last[s]], 1, ranges, n, wraps, range_min))
+            if hidden[s]:  # a round object partly hidden may look flat: its centre may lie this much deeper
+                depth[s] = math.hypot(ox - mx, oy - my)
+    return centres, hidden, depth
+
+
+@njit
+def beyond_hidden(end: int, step: int, ranges: np.ndarray, n: int, wraps: bool, range_min: float) -> bool:
+    """Whether the beam past a segment's end has no return or a nearer one, or lies outside the view."""
+    beyond = end + step
+    if wraps:
+        beyond %= n
+    elif beyond < 0 or beyond >= n:
+        return True
+    r = ranges[beyond]
+    return not (math.isfinite(r) and r >= range_min and r >= ranges[end])
+
+
+__all__ = ["pair_legs", "pair_legs_arrays", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
+           "shapes", "shapes_arrays"]
