@@ -200,15 +200,15 @@ class Tracker:
         return stamp, z, r
 
     def _predict(self, dt: float) -> None:
-        f = np.eye(STATE)
-        f[0, 2] = f[1, 3] = dt
+        """x <- F x, P <- F P F^T + Q for F = [[I, dt I], [0, I]] and white-noise acceleration Q."""
+        self._x[:, :2] += dt * self._x[:, 2:]
+        p = self._p
+        p[:, :2, :] += dt * p[:, 2:, :]  # F P
+        p[:, :, :2] += dt * p[:, :, 2:]  # (F P) F^T
         q = self.config.acceleration_noise
-        g = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
-        noise = np.zeros((STATE, STATE))
-        noise[np.ix_([0, 2], [0, 2])] = g
-        noise[np.ix_([1, 3], [1, 3])] = g
-        self._x = self._x @ f.T
-        self._p = f @ self._p @ f.T + noise
+        p[:, (0, 1), (0, 1)] += q * dt**3 / 3
+        p[:, (0, 1, 2, 3), (2, 3, 0, 1)] += q * dt**2 / 2
+        p[:, (2, 3), (2, 3)] += q * dt
 
     def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gated global assignment of measurements to tracks: the paired tracks and their measurements."""
