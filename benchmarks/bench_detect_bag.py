@@ -11,7 +11,9 @@ scan matching there; the rows "--no-scan-matching" take the robot as
 standing still instead, as the command did before it read tf. The rows "with tf" run on a copy of its scans written to
 a temporary ROS 1 bag with a tf tree as a robot's (a static laser mount,
 ``odom -> base_link`` at 50 Hz with the robot standing still as the scans
-show it, ``map -> odom`` at 5 Hz), as the tests write it.
+show it, ``map -> odom`` at 5 Hz), as the tests write it; with the default
+presets and with the paper's (Algorithm 1 alone), to tell tf's cost from the
+detector's.
 
     python benchmarks/bench_detect_bag.py [--runs 5] [--bag PATH]
 """
@@ -108,7 +110,9 @@ def main() -> None:
         with_tf = Path(folder) / "with_tf.bag"
         standing = TfScene(scans=None, velocity=(0.0, 0.0, 0.0), origin=(2.0, -1.0, 0.7))
         tf_scans = len(write_tf_recording(with_tf, standing, source=args.bag))
-        tf_runs = [run_child([*mof_command(), "detect", str(with_tf), "--out", os.devnull]) for _ in range(args.runs)]
+        tf_detect = [*mof_command(), "detect", str(with_tf), "--out", os.devnull]
+        tf_runs = [run_child(tf_detect) for _ in range(args.runs)]
+        paper_runs = [run_child([*tf_detect, "--config", "paper"]) for _ in range(args.runs)]
     if "  odom: tf (odom -> " not in tf_runs[0].output:
         raise SystemExit(f"the run with tf did not take odom from it:\n{tf_runs[0].output}")
     floor = [run_child([sys.executable, "-c", IMPORT_FLOOR]) for _ in range(args.runs)]
@@ -128,6 +132,8 @@ def main() -> None:
     tf_wall = median([r.wall for r in tf_runs])
     tf_inside = median([summary_value(r"^wall time: ([\d.]+) s", r.output) for r in tf_runs])
     tf_rss = median([r.rss_mb for r in tf_runs])
+    paper_wall = median([r.wall for r in paper_runs])
+    paper_inside = median([summary_value(r"^wall time: ([\d.]+) s", r.output) for r in paper_runs])
 
     print(f"mof detect on {args.bag.name}: {scans:.0f} scans, {span:.1f} s of recording; "
           f"median of {args.runs} runs, one process each\n")
@@ -156,6 +162,8 @@ def main() -> None:
          tf_span / tf_wall >= TARGET_SPEEDUP_TF),
         ("  inside the command", f"{tf_span / tf_inside:.0f}x", "", None),
         ("  time per scan (process - read baseline)", f"{(tf_wall - read_wall) / tf_scans * 1e6:.0f} us", "", None),
+        ("with tf, --config paper: speed vs real time, whole process", f"{tf_span / paper_wall:.0f}x", "", None),
+        ("  inside the command", f"{tf_span / paper_inside:.0f}x", "", None),
     ]
     width = max(len(r[0]) for r in rows)
     print(f"| {'measure':<{width}} | {'median':>9} | {'target':>9} | ok  |")
