@@ -51,5 +51,16 @@ def scenario_name(text: str) -> str:
         raise ValueError(f"unknown scenario {text!r}; choose from {list(SCENARIO_IDS)} (aliases: {aliases})")
     return name
 
-__all__ = ["ALGORITHMS", "BACKENDS", "DEFAULT_POLICIES", "POLICY_DESCRIPTIONS", "DEFAULT_SCENARIOS", "PERCEPTIONS", "POLICY_NAMES", "Perception", "SCENARIO_ALIASES", "SCENARIO_IDS",
+
+Walker = Literal["disc", "person"]
+LidarModel = Literal["clean", "realistic"]
+SCENES: tuple[tuple[Walker, LidarModel], ...] = (
+    ("disc", "clean"), ("person", "clean"), ("disc", "realistic"), ("person", "realistic"),
+)
+"""(object, lidar model) of the scenes every detector-benchmark case runs in, in the table's order."""
+SCENE_NAMES = tuple(f"{walker}-{lidar}" for walker, lidar in SCENES)
+"""The scenes as ``mof bench detector --scene`` names them."""
+
+
+__all__ = ["ALGORITHMS", "BACKENDS", "DEFAULT_POLICIES", "POLICY_DESCRIPTIONS", "DEFAULT_SCENARIOS", "PERCEPTIONS", "POLICY_NAMES", "Perception", "SCENARIO_ALIASES", "SCENARIO_IDS", "SCENE_NAMES", "SCENES", "LidarModel", "Walker",
            "policies_help", "scenario_name"]

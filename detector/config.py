@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal, Mapping
 
-from detector.track_layer import TrackLayerConfig
+from detector.track_config import TrackLayerConfig
 from detector.validation import check_bool, check_int, check_number, from_mapping
 
 PositionEstimate = Literal["surface", "centre"]

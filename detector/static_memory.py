@@ -22,44 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from detector.compile import COMPILED, njit
-from detector.validation import check_number
+from detector.track_config import StaticMemoryConfig
 
 
 NEIGHBOURS = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)])
-
-
-@dataclass(frozen=True)
-class StaticMemoryConfig:
-    """Grid and time constants; metres and seconds."""
-
-    resolution: float = 0.1
-    extent: float = 30.0
-    """Side of the square of the world the grid covers, centred near the sensor."""
-    fade: float = 3.0
-    """Time constant of the evidence's fading."""
-    static_after: float = 1.5
-    """A cell hit in ``hit_share`` of the scans for this long is static (the threshold follows from ``fade``)."""
-    hit_share: float = 0.6
-    """Share of scans that hit a static cell: dropouts leave a wall's cells out of some scans."""
-    static_share: float = 0.5
-    """A segment with at least this share of its returns in static cells is static."""
-
-    def __post_init__(self) -> None:
-        check_number("static_memory.resolution", self.resolution, 0.0, 10.0, low_open=True)
-        check_number("static_memory.extent", self.extent, 2 * self.resolution, 1e4)
-        if self.extent / self.resolution > 4096:
-            raise ValueError(f"static_memory.extent / resolution must be at most 4096 cells a side, "
-                             f"got {self.extent / self.resolution:.0f}")
-        check_number("static_memory.fade", self.fade, 0.0, 3600.0, low_open=True)
-        check_number("static_memory.static_after", self.static_after, 0.0, 3600.0, low_open=True)
-        check_number("static_memory.hit_share", self.hit_share, 0.0, 1.0, low_open=True)
-        check_number("static_memory.static_share", self.static_share, 0.0, 1.0, low_open=True)
-
-    def threshold(self, rate: float) -> float:
-        """Evidence of a cell hit in ``hit_share`` of the scans, at ``rate`` Hz, for ``static_after`` seconds."""
-        step = math.exp(-1.0 / (rate * self.fade))
-        hits = max(1, round(self.static_after * rate))
-        return self.hit_share * (1.0 - step**hits) / (1.0 - step)
 
 
 class StaticMemory:

@@ -31,8 +31,7 @@ segment's centre is its returns' mean.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,87 +39,13 @@ from detector import track_kernels as tk
 from detector.compile import COMPILED
 from detector.frames import Pose2D
 from detector.scan_geometry import ScanGeometry
-from detector.static_memory import StaticMemory, StaticMemoryConfig
-from detector.tracks import TrackArray, TrackConfig, Tracker, moving_confidence
-from detector.validation import check_bool, check_choice, check_int, check_number, from_mapping
+from detector.static_memory import StaticMemory
+from detector.track_config import StaticMemoryConfig, TrackConfig, TrackLayerConfig
+from detector.tracks import TrackArray, Tracker, moving_confidence
+from detector.validation import check_int
 
 
 _NO_MOTION = np.zeros(3)
-Report = Literal["moving", "people"]
-
-
-@dataclass(frozen=True)
-class TrackLayerConfig:
-    """Settings of the track layer; metres, seconds."""
-
-    NESTED: ClassVar[dict[str, type]] = {"tracks": TrackConfig, "static": StaticMemoryConfig}
-
-    cluster_distance: float = 0.13
-    """Consecutive returns (skipping beams without one) farther apart than this start a new segment ..."""
-    grazing_angle: float = 0.26
-    """... unless a surface seen at this angle (rad, between beam and surface) would space its returns
-    farther apart: at the returns' range and angular gap, that spacing is the threshold ..."""
-    cluster_distance_max: float = 0.4
-    """... up to this (m)."""
-    min_beams: int = 2
-    max_width: float = 0.8
-    """Wider segments are structure."""
-    pair_legs: bool = True
-    """Pair leg-sized segments into persons (a lidar at leg height)."""
-    leg_width: float = 0.25
-    """Segments up to this wide are legs."""
-    radius_max: float = 0.6
-    """The largest radius the circle model of a segment's centre may assume."""
-    pair_distance: float = 0.8
-    """Two legs whose centres lie this close are one person's (a fast walker's feet are a step apart)."""
-    leg_noise: float = 0.45
-    """Position uncertainty (m) of a person seen by one leg (a leg swings up to half a step from the body)."""
-    person_noise: float = 0.08
-    """... seen by both legs."""
-    object_noise: float = 0.05
-    """... of a segment that is not a leg (or of any segment when legs are not paired)."""
-    occluded_noise: float = 2.0
-    """Uncertainty (m) along a flat segment whose end is hidden (next to a nearer return, a beam without
-    one, or the edge of the view): its visible extent, and so its centre, slides along it as the hiding
-    thing or the sensor moves, while its position across stays known (but for a round object partly
-    hidden, whose centre may lie as deep as the circle model puts it)."""
-    moving_guard: float = 0.5
-    """A segment whose returns' mean lies this close (m) to where a moving track is predicted is that
-    track's object: it is not static structure, and its returns do not build the static memory (a slow,
-    wide object would otherwise hit the same cells for seconds)."""
-    report: Report = "moving"
-    """What the bank reports: ``moving``, the tracks that move faster than their uncertainty (confidence:
-    the probability that they move faster than ``tracks.min_speed``); ``people``, every confirmed track
-    once seen as a pair of legs, moving or not (confidence 1), as people trackers report them."""
-    tracks: TrackConfig = field(default_factory=TrackConfig)
-    static: StaticMemoryConfig | None = field(default_factory=StaticMemoryConfig)
-    """The static memory (``None``: off)."""
-
-    def __post_init__(self) -> None:
-        check_number("track_layer.cluster_distance", self.cluster_distance, 0.0, 10.0, low_open=True)
-        check_number("track_layer.grazing_angle", self.grazing_angle, 0.0, math.pi / 2, low_open=True)
-        check_number("track_layer.cluster_distance_max", self.cluster_distance_max, self.cluster_distance, 10.0)
-        check_int("track_layer.min_beams", self.min_beams, 1, 10_000)
-        check_number("track_layer.max_width", self.max_width, 0.0, 100.0, low_open=True)
-        check_bool("track_layer.pair_legs", self.pair_legs)
-        check_number("track_layer.leg_width", self.leg_width, 0.0, self.max_width, low_open=True)
-        check_number("track_layer.radius_max", self.radius_max, 0.0, 10.0)
-        check_number("track_layer.pair_distance", self.pair_distance, 0.0, 10.0)
-        check_number("track_layer.moving_guard", self.moving_guard, 0.0, 10.0)
-        check_choice("track_layer.report", self.report, ("moving", "people"))
-        if self.report == "people" and not self.pair_legs:
-            raise ValueError("track_layer.report 'people' needs pair_legs: people are found as pairs of legs")
-        for name in ("leg_noise", "person_noise", "object_noise", "occluded_noise"):
-            check_number(f"track_layer.{name}", getattr(self, name), 0.0, 10.0, low_open=True)
-        if not isinstance(self.tracks, TrackConfig):
-            raise TypeError(f"track_layer.tracks must be a TrackConfig, got {type(self.tracks).__name__}")
-        if self.static is not None and not isinstance(self.static, StaticMemoryConfig):
-            raise TypeError(f"track_layer.static must be a StaticMemoryConfig or None, got {type(self.static).__name__}")
-
-    @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> TrackLayerConfig:
-        """Build from a mapping (``tracks`` and ``static`` as sub-mappings); unknown keys raise listing the valid ones."""
-        return from_mapping(cls, values, cls.NESTED)
 
 
 @dataclass(frozen=True)

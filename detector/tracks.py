@@ -28,55 +28,10 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.special import ndtr
 
-from detector.validation import check_int, check_number
+from detector.track_config import TrackConfig
 
 STATE = 4
 """A track's state: x, y, vx, vy."""
-
-
-@dataclass(frozen=True)
-class TrackConfig:
-    """Settings of the track layer; metres, seconds."""
-
-    acceleration_noise: float = 0.5
-    """Spectral density of the white-noise acceleration (m^2/s^3): how fast a track's velocity may change."""
-    measurement_noise: float = 0.05
-    """Standard deviation of a measured position (m), unless the caller gives one per measurement."""
-    initial_speed: float = 0.8
-    """Standard deviation of a new track's velocity (m/s) in each axis."""
-    gate: float = 3.0
-    """A measurement may update a track within this Mahalanobis distance of its prediction."""
-    max_gate_distance: float = 1.0
-    """... and within this many metres of it, however uncertain the track."""
-    confirm_hits: int = 5
-    """Updates after which a track is confirmed."""
-    max_coast: float = 0.4
-    """A track unseen for longer than this (s) is deleted ..."""
-    tentative_coast: float = 0.15
-    """... and a tentative one unseen for longer than this (0: at its first miss)."""
-    merge_distance: float = 0.6
-    """Of two tracks closer than this (m) whose velocities differ by less than ``merge_speed``, the one
-    with fewer updates is deleted: one object (a person's two legs), two tracks (0: never merged)."""
-    merge_speed: float = 0.5
-    """... (m/s)."""
-    min_speed: float = 0.15
-    """A track moves only above this speed (m/s) ..."""
-    moving_sigmas: float = 1.0
-    """... and above this many standard deviations of its speed."""
-
-    def __post_init__(self) -> None:
-        check_number("tracks.acceleration_noise", self.acceleration_noise, 0.0, 1e4, low_open=True)
-        check_number("tracks.measurement_noise", self.measurement_noise, 0.0, 10.0, low_open=True)
-        check_number("tracks.initial_speed", self.initial_speed, 0.0, 100.0, low_open=True)
-        check_number("tracks.gate", self.gate, 0.0, 100.0, low_open=True)
-        check_number("tracks.max_gate_distance", self.max_gate_distance, 0.0, 100.0, low_open=True)
-        check_int("tracks.confirm_hits", self.confirm_hits, 1, 1000)
-        check_number("tracks.max_coast", self.max_coast, 0.0, 60.0)
-        check_number("tracks.tentative_coast", self.tentative_coast, 0.0, self.max_coast)
-        check_number("tracks.merge_distance", self.merge_distance, 0.0, 100.0)
-        check_number("tracks.merge_speed", self.merge_speed, 0.0, 100.0)
-        check_number("tracks.min_speed", self.min_speed, 0.0, 100.0)
-        check_number("tracks.moving_sigmas", self.moving_sigmas, 0.0, 100.0)
 
 
 @dataclass(frozen=True)

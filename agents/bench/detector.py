@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
-from agents.bench.detector_cases import SCENE_NAMES
+from agents.catalogue import SCENE_NAMES
 
 if TYPE_CHECKING:
     import numpy as np

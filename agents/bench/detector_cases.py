@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Iterator, Literal, Sequence
 import numpy as np
 
 from agents.bench.detector_scoring import SensorGeometry
+from agents.catalogue import SCENE_NAMES, SCENES, LidarModel, Walker
 from detector.pointcloud import CloudProjection
 
 if TYPE_CHECKING:
@@ -54,14 +55,6 @@ SPEEDS = (0.5, 1.0, 2.0)
 CROSSING_DISTANCES = (1.0, 2.0, 3.0, 4.0)
 DIAGONAL_ANGLES = (30.0, 60.0)
 QUICK_CASES = ("crossing_1m_2.0", "crossing_2m_1.0", "toward_1.0", "stop_1.0")
-Walker = Literal["disc", "person"]
-LidarModel = Literal["clean", "realistic"]
-SCENES: tuple[tuple[Walker, LidarModel], ...] = (
-    ("disc", "clean"), ("person", "clean"), ("disc", "realistic"), ("person", "realistic"),
-)
-"""(object, lidar model) of the scenes every case runs in, in the table's order."""
-SCENE_NAMES = tuple(f"{walker}-{lidar}" for walker, lidar in SCENES)
-"""The scenes as ``--scene`` names them."""
 
 
 @dataclass(frozen=True)

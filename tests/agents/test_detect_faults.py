@@ -55,8 +55,11 @@ def test_ctrl_c_stops_cleanly_with_the_summary_so_far(tmp_path: Path) -> None:
     first = proc.stdout.readline()  # drawing frames makes the run last long enough to interrupt
     time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
-    rest, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130
+    # read on through the same buffered reader: communicate() would skip what readline() read ahead
+    rest = proc.stdout.read()
+    assert proc.stderr is not None
+    stderr = proc.stderr.read()
+    assert proc.wait(timeout=120) == 130
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
     lines = [json.loads(line) for line in (first + rest).splitlines()]  # every line written whole
     summary = summary_numbers(stderr)
