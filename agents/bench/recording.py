@@ -12,10 +12,12 @@ Rules (also written into ``summary.json``):
 - Frame: everything in the scan's (laser) frame. Truth messages without a header
   (``leg_tracker/Person``) are taken to be in it; truth whose header names another
   frame is refused, as the recording is not read for tf.
-- Detections: the bank's reported arrays, identity poses (as ``mof detect`` without
-  tf), positions and velocities in the sensor frame. Hypothesis ids are the
-  detector's track ids where it reports them, else a fresh id per detection per
-  scan, so that identity switches count every frame-to-frame change.
+- Detections: the bank's reported arrays, the sensor posed as ``mof detect``
+  poses it (the recording's tf; where it has no odom, scan matching, or the robot
+  standing still with ``--no-scan-matching``), positions and velocities in the
+  sensor frame. Hypothesis ids are the detector's track ids where it reports
+  them, else a fresh id per detection per scan, so that identity switches count
+  every frame-to-frame change.
 - CLEAR MOT by ``motmetrics``: Euclidean distances, pairs farther than the gate
   never match. False reports per scan are unmatched detections per scored scan: an
   upper bound, since not everyone in view may be annotated.
@@ -67,7 +69,7 @@ RULES: dict[str, str] = {
     "alignment": "each truth message labels the last scan recorded before it (record times)",
     "scored_scans": "scans with at least one truth position; unannotated scans are not scored",
     "frame": "scan (laser) frame; truth without a header is taken to be in it",
-    "detections": "bank's reported arrays with identity poses, sensor frame",
+    "detections": "bank's reported arrays, the sensor posed as mof detect poses it, sensor frame",
     "matching": "motmetrics MOTAccumulator, Euclidean distance, no match beyond the gate",
     "false_reports": "unmatched detections per scored scan: an upper bound where not everyone is annotated",
     "truth_velocity": (
@@ -107,6 +109,11 @@ def register(bench_subparsers: argparse._SubParsersAction) -> None:
         "--gate", type=float, default=DEFAULT_GATE, metavar="M",
         help=f"largest distance between a detection and the truth it matches (m, default {DEFAULT_GATE})",
     )
+    parser.add_argument(
+        "--no-scan-matching", dest="scan_matching", action="store_false",
+        help="where the recording's tf has no odom, take the robot as standing still instead of matching "
+             "its scans (as mof detect --no-scan-matching)",
+    )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default {DEFAULT_OUT})")
     parser.add_argument("--no-plot", dest="plot", action="store_false", help="skip tracks.png")
     parser.set_defaults(handler=run)
@@ -125,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
             _require("matplotlib", "tracks.png needs matplotlib: pip install matplotlib, or pass --no-plot")
         result = bench_recording(
             args.recording, scan_topic=args.scan_topic, truth_topic=args.truth_topic,
-            config=args.config, gate=args.gate,
+            config=args.config, gate=args.gate, scan_matching=args.scan_matching,
         )
     except (ValueError, TypeError, OSError, ImportError) as err:
         return fail("bench recording", err)
@@ -199,6 +206,8 @@ class Detections:
     """Time the velocity of each was measured over (s): its array's ``dt``."""
     track_ids: bool
     """Whether ``ids`` are the detector's own track ids (else fresh per scan)."""
+    pose_lines: list[str]
+    """Per frame, where the sensor's poses came from and how many scans had one (as ``mof detect`` says)."""
     rejected_scans: int
     first_rejection: str
     bank_size: int | None
@@ -268,9 +277,13 @@ class RecordingResult:
 # ------------------------------------------------------------------ the run
 def bench_recording(
     recording: Path, *, scan_topic: str | None = None, truth_topic: str = DEFAULT_TRUTH_TOPIC,
-    config: str = "default", gate: float = DEFAULT_GATE,
+    config: str = "default", gate: float = DEFAULT_GATE, scan_matching: bool = True,
 ) -> RecordingResult:
-    """Read the truth, run the detector and score it; raises ValueError on bad input (nothing written)."""
+    """Read the truth, run the detector and score it; raises ValueError on bad input (nothing written).
+
+    The sensor's poses come as in ``mof detect``: from the recording's tf, and where it has no odom from
+    matching the scans (``scan_matching``; else the robot is taken as standing still).
+    """
     from agents.cli.detect import load_configs
     from detector.bag import LASERSCAN, BagReader
 
@@ -280,7 +293,7 @@ def bench_recording(
     with BagReader(recording) as reader:
         scans = scan_topic_of(reader.topics, scan_topic, recording)
         truth = read_truth(reader.path, scans.name, truth_topic)
-        detections = run_detector(reader, scans, bank_config)
+        detections = run_detector(reader, scans, bank_config, scan_matching)
     if len(detections.scan_index) and detections.scan_index.max() >= len(truth.scan_times):
         raise ValueError(f"{scans.name}: the detector saw more scans than the recording lists")
     metrics, per_scan, pairs = score(truth, detections, gate)
@@ -421,12 +434,16 @@ def _latest_per_scan_and_id(scan: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return keep
 
 
-def run_detector(reader: Any, scans: BagTopic, config: BankConfig) -> Detections:
-    """The detector's objects on every scan of ``scans``, sensor frame, with hypothesis ids."""
-    from agents.cli.detect import DEFAULT_CLOUD_PROJECTION, _poses, _TopicRun
+def run_detector(reader: Any, scans: BagTopic, config: BankConfig, scan_matching: bool = True) -> Detections:
+    """The detector's objects on every scan of ``scans``, sensor frame, with hypothesis ids, the sensor
+    posed as ``mof detect`` poses it."""
+    from agents.cli.detect import DEFAULT_CLOUD_PROJECTION, SensorPoses, _TopicRun
+    from detector.bag_tf import read_tf
 
     started = time.perf_counter()
-    topic_run = _TopicRun(scans, config, DEFAULT_CLOUD_PROJECTION, _poses(None))
+    tf = read_tf(reader)
+    poses = SensorPoses(tf.tree if tf.transforms else None, None, scan_matching)
+    topic_run = _TopicRun(scans, config, DEFAULT_CLOUD_PROJECTION, poses)
     scan_rows: list[np.ndarray] = []
     ids: list[np.ndarray] = []
     positions: list[np.ndarray] = []
@@ -456,6 +473,7 @@ def run_detector(reader: Any, scans: BagTopic, config: BankConfig) -> Detections
         velocities=_stacked(velocities, (0, 2), np.float64),
         spans=_stacked(spans, (0,), np.float64),
         track_ids=track_ids,
+        pose_lines=[tally.frames[frame].line(frame).strip() for frame in tally.frames],
         rejected_scans=tally.rejected,
         first_rejection=tally.first_rejection,
         bank_size=tally.bank_size,
@@ -605,6 +623,7 @@ def notes(result: RecordingResult) -> list[str]:
             "and every matched scan after a person's first counts an identity switch (MOTA with them; "
             "MODA without)"
         )
+    out += [f"sensor pose in {line}" for line in detections.pose_lines]
     unscored = len(truth.scan_times) - result.metrics.scored_scans
     if unscored:
         scored = np.isin(detections.scan_index, result.per_scan.scan)

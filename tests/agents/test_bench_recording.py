@@ -226,7 +226,7 @@ def scored_by_hand(hypothesis_ids: list[int]) -> tuple:
     )
     detections = Detections(
         scan_index=np.repeat([0, 1, 2], 2), ids=np.array(hypothesis_ids), positions=truth_positions + [0.1, 0.0],
-        velocities=np.zeros((6, 2)), spans=np.full(6, 0.1), track_ids=True, rejected_scans=0, first_rejection="",
+        velocities=np.zeros((6, 2)), spans=np.full(6, 0.1), track_ids=True, pose_lines=[], rejected_scans=0, first_rejection="",
         bank_size=2, seconds=0.0,
     )
     return score(truth, detections, 0.5)
@@ -371,3 +371,14 @@ def test_a_missing_library_is_named_before_anything_runs(
     path = write_bag(tmp_path / "walk.bag")
     monkeypatch.setitem(sys.modules, module, None)  # makes `import module` raise ImportError
     assert_refused([str(path)], tmp_path / "out", capsys, expected)
+
+
+def test_the_sensor_is_posed_as_mof_detect_poses_it(tmp_path: Path) -> None:
+    """Without tf the scans are matched (a sensor standing still: every scan posed), or taken as still."""
+    path = write_bag(tmp_path / "walk.bag")
+    matched = bench_recording(path)
+    still = bench_recording(path, scan_matching=False)
+    assert any(line.startswith("odom: scan matching") for line in matched.detections.pose_lines)
+    assert any(line.startswith("odom: standing still") for line in still.detections.pose_lines)
+    assert any(note.startswith("sensor pose in odom: scan matching") for note in matched.notes)
+    assert still.metrics.recall == pytest.approx(matched.metrics.recall, abs=0.05)
