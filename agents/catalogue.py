@@ -20,6 +20,8 @@ SCENARIO_IDS = {
     "crossing": "mof_env/Crossing-v0",
     "crowdnav_circle": "mof_env/CrowdNavCircle-v0",
     "office": "mof_env/Office-v0",
+    "office_people": "mof_env/OfficePeople-v0",
+    "office_people_blind": "mof_env/OfficePeopleBlind-v0",
     "navigation": "mof_env/Navigation-v0",
 }
 """Scenario names (the same for ``mof demo``, ``eval``, ``train`` and ``bench``) and the environments they run."""

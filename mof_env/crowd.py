@@ -58,6 +58,10 @@ class CrowdSpec:
     def __len__(self) -> int:
         return len(self.starts)
 
+    def simulation(self, dt: float, static_map: StaticMap, robot_radius: float) -> Crowd:
+        """The running simulation of this crowd, stepped every ``dt`` (s)."""
+        return Crowd(self, dt, static_map, robot_radius)
+
 
 class Crowd:
     """The running ORCA simulation of one :class:`CrowdSpec`, stepped with the physics clock.

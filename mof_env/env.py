@@ -19,6 +19,7 @@ from mof_env.crowdnav import CircleCrossing
 from mof_env.geometry import Pose, compose, nearest_gaps
 from mof_env.lidar import Lidar, Scan, Sweep
 from mof_env.observations import ObservationBuilder
+from mof_env.office import OfficePeople
 from mof_env.obstacles import DynamicShapes, Obstacles
 from mof_env.odometry import Odometry
 from mof_env.paper_cases import PaperCase
@@ -36,6 +37,7 @@ SCENARIOS: dict[str, Scenario] = {
     "office": Office(),
     "paper_case": PaperCase(),
     "crowdnav_circle": CircleCrossing(),
+    "office_people": OfficePeople(),
 }
 
 

@@ -16,7 +16,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from mof_env.behaviours import Behaviour, Timeline
-from mof_env.crowd import Crowd, CrowdSpec
+from mof_env.crowd import CrowdSpec
 from mof_env.gait import Gait, GaitConfig
 from mof_env.geometry import box_corners
 from mof_env.maps import StaticMap
@@ -153,7 +153,7 @@ class Obstacles:
     ) -> None:
         self.specs = tuple(specs)
         self.timeline = Timeline.from_legs([s.behaviour.legs(rng, horizon, static_map, s.bounding_radius) for s in specs])
-        self.crowd = Crowd(crowd, physics_dt, static_map, robot_radius) if crowd is not None else None
+        self.crowd = crowd.simulation(physics_dt, static_map, robot_radius) if crowd is not None else None
         n_crowd = len(crowd) if crowd is not None else 0
         self.n_scripted = len(self.specs)
         self.count = self.n_scripted + n_crowd

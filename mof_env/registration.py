@@ -23,6 +23,8 @@ ENV_IDS: dict[str, dict[str, Any]] = {
     "mof_env/Navigation-v0": {"scenario": "navigation"},
     "mof_env/Crossing-v0": {"scenario": "crossing"},
     "mof_env/Office-v0": {"scenario": "office"},
+    "mof_env/OfficePeople-v0": {"scenario": "office_people"},
+    "mof_env/OfficePeopleBlind-v0": {"scenario": "office_people", "scenario_params": {"inattentive_share": 1.0}},
     "mof_env/CrowdNavCircle-v0": {"scenario": "crowdnav_circle"},
     **{paper_case_id(case): {"scenario": "paper_case", "scenario_params": {"case": case}} for case in CASES},
 }
