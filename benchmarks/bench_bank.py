@@ -2,9 +2,13 @@
 
 Table 1: a 360-beam lidar at 11 Hz (bank of 6, 1 cm range noise) in a
 10 m x 8 m room with 5 walkers of 0.7 m, for the paper-faithful preset, the
-project's default, and, as the baseline in the same run, a straightforward
-pure-Python Algorithm 1 (``tests/reference_algorithm.py``). Median and 90th
-percentile of the time per scan, over all scans of several passes.
+project's default, the default with the track layer, and, as the baseline in
+the same run, a straightforward pure-Python Algorithm 1
+(``tests/reference_algorithm.py``). Median and 90th percentile of the time
+per scan, over all scans of several passes.
+
+Table 3: a 768-beam lidar at leg height, 10 people walking on two legs: the
+default bank alone and with the track layer, and their ratio.
 
 Table 2: the worst case for tracking, every beam part of a reported object
 (runs of ``th_pts_min`` beams, all moving), for n = 360, 1440 and 5760 beams:
@@ -34,6 +38,7 @@ from tests.reference_algorithm import ReferenceBank  # noqa: E402
 from tests.scenes import room_walls, scan  # noqa: E402
 
 TARGET_US = 50.0
+TRACKS = "lidar + track layer (Bank)"
 RATE = 11.0
 POSES = dict.fromkeys(("base_link", "odom", "map"), (0.0, 0.0, 0.0))
 
@@ -79,11 +84,13 @@ def lidar_bank(config: BankConfig, n: int, **kwargs) -> Bank:
 
 def room_table(passes: int) -> None:
     scans = room_scans()
-    rows: dict[str, list[float]] = {"paper_laserscan (Bank)": [], "lidar, project default (Bank)": [], "pure-Python Algorithm 1": []}
+    configs = {"paper_laserscan (Bank)": BankConfig.paper_laserscan(bank_size=6),
+               "lidar, project default (Bank)": BankConfig.lidar(bank_size=6),
+               TRACKS: BankConfig.lidar(bank_size=6, track_layer={})}
+    rows: dict[str, list[float]] = {label: [] for label in (*configs, "pure-Python Algorithm 1")}
     found: dict[str, int] = {}
     for _ in range(passes):
-        for label, config in (("paper_laserscan (Bank)", BankConfig.paper_laserscan(bank_size=6)),
-                              ("lidar, project default (Bank)", BankConfig.lidar(bank_size=6))):
+        for label, config in configs.items():
             bank = lidar_bank(config, 360)
             reported = []
             rows[label] += time_stream(lambda t, r: reported.append(len(bank.add_scan(t, r, POSES))), scans, warm=6)
@@ -100,7 +107,47 @@ def room_table(passes: int) -> None:
         p90 = float(np.percentile(times, 90))
         print(f"{label:32} {median * 1e6:10.1f} {p90 * 1e6:9.1f} {1 / median:9.0f} {baseline / median:9.1f} "
               f"{found[label] / (len(scans) - 6):13.2f}")
-    print(f"target: median <= {TARGET_US:.0f} us; the authors' C++ node: ~1200 us of CPU per scan (ROS included)\n")
+    ratio = statistics.median(rows[TRACKS]) / statistics.median(rows["lidar, project default (Bank)"])
+    print(f"target: median <= {TARGET_US:.0f} us; the authors' C++ node: ~1200 us of CPU per scan (ROS included)")
+    print(f"the track layer: {ratio:.1f}x the default bank alone (target <= 1.5x)\n")
+
+
+def legged_scans(n: int = 768, people: int = 10, count: int = 120, seed: int = 3) -> list[tuple[float, np.ndarray]]:
+    """Scans at leg height of ``people`` walking on two legs (``mof_env.gait``) in a 16 m x 12 m room."""
+    from mof_env.gait import Gait, GaitConfig
+
+    rng = np.random.default_rng(seed)
+    angles = -math.pi + (2 * math.pi / n) * np.arange(n)
+    walls = room_walls(8.0, 6.0)
+    position = rng.uniform((-6.5, -4.5), (6.5, 4.5), (people, 2))
+    velocity = rng.uniform(-1.2, 1.2, (people, 2))
+    gait = Gait(GaitConfig(), position, np.arctan2(velocity[:, 1], velocity[:, 0]))
+    out = []
+    for k in range(count):
+        position += velocity / RATE
+        bounce = np.abs(position) > (7.0, 5.0)
+        velocity[bounce] *= -1
+        feet = gait.update(1 / RATE, position, velocity, np.arctan2(velocity[:, 1], velocity[:, 0]))
+        ranges = scan(angles, circles=[(x, y, 0.06) for x, y in feet.reshape(-1, 2)], walls=walls)
+        out.append((k / RATE, ranges + rng.normal(0.0, 0.01, n)))
+    return out
+
+
+def legged_table(passes: int) -> None:
+    scans = legged_scans()
+    configs = {"lidar, project default (Bank)": BankConfig.lidar(bank_size=6), TRACKS: BankConfig.lidar(bank_size=6, track_layer={})}
+    rows: dict[str, list[float]] = {label: [] for label in configs}
+    for _ in range(passes):
+        for label, config in configs.items():
+            bank = lidar_bank(config, 768)
+            rows[label] += time_stream(lambda t, r: bank.add_scan(t, r, POSES), scans, warm=6)
+    print(f"Bank.add_scan, 768 beams, bank of 6, 10 people on two legs ({len(scans)} scans x {passes} passes)")
+    print(f"{'implementation':32} {'median us':>10} {'p90 us':>9} {'x bank':>7}")
+    alone = statistics.median(rows["lidar, project default (Bank)"])
+    for label, times in rows.items():
+        median = statistics.median(times)
+        print(f"{label:32} {median * 1e6:10.1f} {float(np.percentile(times, 90)) * 1e6:9.1f} {median / alone:7.1f}")
+    print()
 
 
 def scaling_table(passes: int) -> None:
@@ -125,6 +172,7 @@ def main() -> None:
     parser.add_argument("--passes", type=int, default=5)
     args = parser.parse_args()
     room_table(args.passes)
+    legged_table(args.passes)
     scaling_table(args.passes)
 
 
