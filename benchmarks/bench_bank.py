@@ -2,13 +2,13 @@
 
 Table 1: a 360-beam lidar at 11 Hz (bank of 6, 1 cm range noise) in a
 10 m x 8 m room with 5 walkers of 0.7 m, for the paper-faithful preset, the
-project's default, the default with the track layer, and, as the baseline in
-the same run, a straightforward pure-Python Algorithm 1
-(``tests/reference_algorithm.py``). Median and 90th percentile of the time
+project's default (the track layer) and the bank alone (Algorithm 1's report,
+``track_layer=None``), and, as the baseline in the same run, a straightforward
+pure-Python Algorithm 1 (``tests/reference_algorithm.py``). Median and 90th percentile of the time
 per scan, over all scans of several passes.
 
 Table 3: a 768-beam lidar at leg height, 10 people walking on two legs: the
-default bank alone and with the track layer, and their ratio.
+bank alone and the default with the track layer, and their ratio.
 
 Table 2: the worst case for tracking, every beam part of a reported object
 (runs of ``th_pts_min`` beams, all moving), for n = 360, 1440 and 5760 beams:
@@ -38,7 +38,8 @@ from tests.reference_algorithm import ReferenceBank  # noqa: E402
 from tests.scenes import room_walls, scan  # noqa: E402
 
 TARGET_US = 50.0
-TRACKS = "lidar + track layer (Bank)"
+TRACKS = "lidar, project default (Bank)"
+ALONE = "lidar, track_layer=None (Bank)"
 RATE = 11.0
 POSES = dict.fromkeys(("base_link", "odom", "map"), (0.0, 0.0, 0.0))
 
@@ -85,8 +86,8 @@ def lidar_bank(config: BankConfig, n: int, **kwargs) -> Bank:
 def room_table(passes: int) -> None:
     scans = room_scans()
     configs = {"paper_laserscan (Bank)": BankConfig.paper_laserscan(bank_size=6),
-               "lidar, project default (Bank)": BankConfig.lidar(bank_size=6),
-               TRACKS: BankConfig.lidar(bank_size=6, track_layer={})}
+               ALONE: BankConfig.lidar(bank_size=6, track_layer=None),
+               TRACKS: BankConfig.lidar(bank_size=6)}
     rows: dict[str, list[float]] = {label: [] for label in (*configs, "pure-Python Algorithm 1")}
     found: dict[str, int] = {}
     for _ in range(passes):
@@ -107,9 +108,9 @@ def room_table(passes: int) -> None:
         p90 = float(np.percentile(times, 90))
         print(f"{label:32} {median * 1e6:10.1f} {p90 * 1e6:9.1f} {1 / median:9.0f} {baseline / median:9.1f} "
               f"{found[label] / (len(scans) - 6):13.2f}")
-    ratio = statistics.median(rows[TRACKS]) / statistics.median(rows["lidar, project default (Bank)"])
+    ratio = statistics.median(rows[TRACKS]) / statistics.median(rows[ALONE])
     print(f"target: median <= {TARGET_US:.0f} us; the authors' C++ node: ~1200 us of CPU per scan (ROS included)")
-    print(f"the track layer: {ratio:.1f}x the default bank alone (target <= 1.5x)\n")
+    print(f"the default (the track layer): {ratio:.1f}x the bank alone, Algorithm 1's report (target <= 1.5x)\n")
 
 
 def legged_scans(n: int = 768, people: int = 10, count: int = 120, seed: int = 3) -> list[tuple[float, np.ndarray]]:
@@ -135,7 +136,7 @@ def legged_scans(n: int = 768, people: int = 10, count: int = 120, seed: int = 3
 
 def legged_table(passes: int) -> None:
     scans = legged_scans()
-    configs = {"lidar, project default (Bank)": BankConfig.lidar(bank_size=6), TRACKS: BankConfig.lidar(bank_size=6, track_layer={})}
+    configs = {ALONE: BankConfig.lidar(bank_size=6, track_layer=None), TRACKS: BankConfig.lidar(bank_size=6)}
     rows: dict[str, list[float]] = {label: [] for label in configs}
     for _ in range(passes):
         for label, config in configs.items():
@@ -143,7 +144,7 @@ def legged_table(passes: int) -> None:
             rows[label] += time_stream(lambda t, r: bank.add_scan(t, r, POSES), scans, warm=6)
     print(f"Bank.add_scan, 768 beams, bank of 6, 10 people on two legs ({len(scans)} scans x {passes} passes)")
     print(f"{'implementation':32} {'median us':>10} {'p90 us':>9} {'x bank':>7}")
-    alone = statistics.median(rows["lidar, project default (Bank)"])
+    alone = statistics.median(rows[ALONE])
     for label, times in rows.items():
         median = statistics.median(times)
         print(f"{label:32} {median * 1e6:10.1f} {float(np.percentile(times, 90)) * 1e6:9.1f} {median / alone:7.1f}")
