@@ -79,10 +79,15 @@ def track_rows(
     }
     for column, values in columns.items():
         table[:, column] = values
-    _frame_columns(table, rep.FIXED_COLUMNS, position, old, velocity, closest, dt, None, None)
-    for f in range(len(new_poses)):
-        _frame_columns(table, rep.FIXED_COLUMNS + rep.FRAME_COLUMNS * (f + 1), position, old, velocity, closest, dt,
-                       new_poses[f], old_poses[f])
+    # every frame at once: the sensor's own (identity rows) first, then the posed ones
+    new_rows, old_rows = np.vstack((_IDENTITY, new_poses)), np.vstack((_IDENTITY, old_poses))
+    new = _moved(position, new_rows)  # (F, K, 2)
+    if dt > 0:
+        moving = (new - _moved(old, old_rows)) / dt
+    else:
+        moving = _moved(velocity, np.column_stack((np.zeros((len(new_rows), 2)), new_rows[:, 2:])))
+    frames = np.concatenate((new, moving, _moved(closest, new_rows)), axis=2)  # (F, K, 6)
+    table[:, rep.FIXED_COLUMNS:] = frames.transpose(1, 0, 2).reshape(k, -1)
     return table
 
 
@@ -94,24 +99,14 @@ def sensor_covariances(covariances: np.ndarray, pose: Pose2D | None) -> np.ndarr
     return r.T @ covariances @ r
 
 
-def _frame_columns(table: np.ndarray, col: int, position: np.ndarray, old: np.ndarray, velocity: np.ndarray,
-                   closest: np.ndarray, dt: float, new_row: np.ndarray | None, old_row: np.ndarray | None) -> None:
-    """Fill one frame's position, velocity and closest point (sensor-frame values moved by the frame's poses)."""
-    def moved(points: np.ndarray, row: np.ndarray | None) -> np.ndarray:
-        if row is None:
-            return points
-        x, y, c, s = row
-        return np.stack((x + c * points[:, 0] - s * points[:, 1], y + s * points[:, 0] + c * points[:, 1]), axis=1)
+def _moved(points: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Sensor-frame points (K, 2) in each frame whose rows (F, 4) hold x, y, cos yaw, sin yaw: (F, K, 2)."""
+    x, y, c, s = (rows[:, i, None] for i in range(4))
+    px, py = points[None, :, 0], points[None, :, 1]
+    return np.stack((x + c * px - s * py, y + s * px + c * py), axis=2)
 
-    new = moved(position, new_row)
-    table[:, col : col + 2] = new
-    if dt > 0:
-        table[:, col + 2 : col + 4] = (new - moved(old, old_row)) / dt
-    else:
-        c, s = (1.0, 0.0) if new_row is None else new_row[2:]
-        table[:, col + 2 : col + 4] = np.stack((c * velocity[:, 0] - s * velocity[:, 1],
-                                                s * velocity[:, 0] + c * velocity[:, 1]), axis=1)
-    table[:, col + 4 : col + 6] = moved(closest, new_row)
+
+_IDENTITY = np.array([[0.0, 0.0, 1.0, 0.0]])
 
 
 __all__ = ["sensor_covariances", "track_rows"]

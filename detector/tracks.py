@@ -176,7 +176,7 @@ class Tracker:
         h[:, 0, 2] = h[:, 1, 3] = tau
         d = z[None, :, :] - np.einsum("kij,tj->tki", h, self._x)  # (T, K, 2)
         s = np.einsum("kij,tjl,kml->tkim", h, self._p, h) + r[None, :, :, :]
-        mahalanobis2 = np.einsum("tki,tkij,tkj->tk", d, np.linalg.inv(s), d)
+        mahalanobis2 = np.einsum("tki,tkij,tkj->tk", d, _inverse2(s), d)
         allowed = (mahalanobis2 <= self.config.gate**2) & (np.hypot(d[..., 0], d[..., 1]) <= self.config.max_gate_distance)
         if not allowed.any():
             return none, none
@@ -192,7 +192,7 @@ class Tracker:
         h[:, 0, 0] = h[:, 1, 1] = 1.0
         h[:, 0, 2] = h[:, 1, 3] = tau
         ht = h.transpose(0, 2, 1)
-        gain = p @ ht @ np.linalg.inv(h @ p @ ht + r)
+        gain = p @ ht @ _inverse2(h @ p @ ht + r)
         self._x[tracks] += (gain @ (z - (h @ self._x[tracks][:, :, None])[:, :, 0])[:, :, None])[:, :, 0]
         joseph = np.eye(STATE) - gain @ h
         self._p[tracks] = joseph @ p @ joseph.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
@@ -246,6 +246,13 @@ class Tracker:
             velocity_covariances=velocity_cov.copy(), confirmed=confirmed, moving=moving,
             measurement=measurement, hits=self._hits.copy(),
         )
+
+
+def _inverse2(m: np.ndarray) -> np.ndarray:
+    """Inverses of (..., 2, 2) matrices, in closed form."""
+    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
+    out = np.stack((np.stack((d, -b), axis=-1), np.stack((-c, a), axis=-1)), axis=-2)
+    return out / (a * d - b * c)[..., None, None]
 
 
 def moving_confidence(tracks: TrackArray, min_speed: float) -> np.ndarray:
