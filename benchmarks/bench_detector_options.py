@@ -62,13 +62,15 @@ def score(config: BankConfig, scene) -> tuple[float, float, float, float]:
 
 def configurations() -> dict[str, BankConfig]:
     default = BankConfig.lidar(bank_size=6)
+    bank = default.replace(track_layer=None)
     return {
         "paper_laserscan": BankConfig.paper_laserscan(bank_size=6),
         "lidar (project default)": default,
-        "  without centre estimate": default.replace(position_estimate="surface"),
-        "  without shadow suppression": default.replace(shadow_suppression=False),
-        "  without ego compensation": default.replace(ego_compensation=False),
-        "  without width slack": default.replace(width_slack=0.0),
+        "lidar, track_layer=None": bank,
+        "  without centre estimate": bank.replace(position_estimate="surface"),
+        "  without shadow suppression": bank.replace(shadow_suppression=False),
+        "  without ego compensation": bank.replace(ego_compensation=False),
+        "  without width slack": bank.replace(width_slack=0.0),
     }
 
 
