@@ -4,15 +4,18 @@ One scan at a time, :class:`TrackLayer`
 
 1. splits the scan into segments: consecutive returns (skipping beams
    without one, so that dropouts do not break an object) no farther apart
-   than ``cluster_distance``; it keeps those of ``min_beams`` or more returns
-   no wider than ``max_width`` and over less than half a turn;
+   than ``cluster_distance``, or than a surface seen ``grazing_angle`` off
+   edge-on spaces them at their range (up to ``cluster_distance_max``); it
+   keeps those of ``min_beams`` or more returns no wider than ``max_width``
+   and over less than half a turn;
 2. places them in the world frame with the sensor's pose (``map``, else
    ``odom``);
 3. leaves out segments whose returns lie mostly in the static memory's
    static cells (walls, furniture, and pieces of them whose visible ends
-   come and go), updating that memory with every return of the scan;
-   without a pose this step is skipped and tracks are kept in the sensor
-   frame (what stands still relative to a moving sensor is not known);
+   come and go), updating that memory with the scan's returns but those
+   of segments a moving track is about to meet; without a pose this step
+   is skipped and tracks are kept in the sensor frame (what stands still
+   relative to a moving sensor is not known);
 4. with ``pair_legs``, pairs leg-sized segments (no wider than ``leg_width``)
    whose centres lie within ``pair_distance``: a person is the midpoint of
    its two legs, a lone leg stands for its person with a larger uncertainty;
@@ -25,7 +28,8 @@ A segment's width is the distance between its first and last return; its
 centre is that of a circle (the radius its angular extent gives, at most
 ``radius_max``) whose visible arc has the returns' mean as its centroid, for
 legs and for segments that bulge toward the sensor as a circle does; a flat
-segment's centre is its returns' mean.
+segment's centre is its returns' mean, uncertain along the segment (and in
+depth) when one of its ends is hidden.
 """
 
 from __future__ import annotations
