@@ -1,4 +1,5 @@
-"""The track layer's loops over a scan's returns and segments: compiled with numba, with whole-array twins.
+"""The track layer's loops over a scan's returns, its segments and its tracks' filters: compiled with numba,
+with whole-array twins.
 
 Each compiled loop (:mod:`detector.compile`) has a twin of whole-array numpy
 operations with the same arguments and results, which the track layer runs
@@ -298,5 +299,92 @@ def beyond_hidden(end: int, step: int, ranges: np.ndarray, n: int, wraps: bool, 
     return not (math.isfinite(r) and r >= range_min and r >= ranges[end])
 
 
-__all__ = ["pair_legs", "pair_legs_arrays", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
+@njit
+def gate_costs(
+    x: np.ndarray, p: np.ndarray, z: np.ndarray, r: np.ndarray, tau: np.ndarray, gate: float, max_distance: float,
+) -> np.ndarray:
+    """Squared Mahalanobis distances (T, K) of measurements ``z`` (K, 2) with covariances ``r`` from tracks of
+    state ``x`` (T, 4) and covariance ``p``, each measurement seeing its track ``tau`` after the stamp
+    (H = [I, tau I]); ``inf`` outside the gates (``gate`` and ``max_distance`` m)."""
+    t_count, k_count = x.shape[0], z.shape[0]
+    cost = np.full((t_count, k_count), np.inf)
+    for t in range(t_count):
+        for k in range(k_count):
+            q = tau[k]
+            dx = z[k, 0] - (x[t, 0] + q * x[t, 2])
+            dy = z[k, 1] - (x[t, 1] + q * x[t, 3])
+            if math.hypot(dx, dy) > max_distance:
+                continue
+            a = p[t, 0, 0] + q * (p[t, 0, 2] + p[t, 2, 0]) + q * q * p[t, 2, 2] + r[k, 0, 0]
+            b = p[t, 0, 1] + q * (p[t, 0, 3] + p[t, 2, 1]) + q * q * p[t, 2, 3] + r[k, 0, 1]
+            c = p[t, 1, 0] + q * (p[t, 1, 2] + p[t, 3, 0]) + q * q * p[t, 3, 2] + r[k, 1, 0]
+            d = p[t, 1, 1] + q * (p[t, 1, 3] + p[t, 3, 1]) + q * q * p[t, 3, 3] + r[k, 1, 1]
+            m2 = (d * dx * dx - (b + c) * dx * dy + a * dy * dy) / (a * d - b * c)
+            if m2 <= gate * gate:
+                cost[t, k] = m2
+    return cost
+
+
+def gate_costs_arrays(
+    x: np.ndarray, p: np.ndarray, z: np.ndarray, r: np.ndarray, tau: np.ndarray, gate: float, max_distance: float,
+) -> np.ndarray:
+    """:func:`gate_costs` with whole-array operations."""
+    h = observation(tau)
+    d = z[None, :, :] - np.einsum("kij,tj->tki", h, x)  # (T, K, 2)
+    s = np.einsum("kij,tjl,kml->tkim", h, p, h) + r[None, :, :, :]
+    m2 = np.einsum("tki,tkij,tkj->tk", d, inverse2(s), d)
+    allowed = (m2 <= gate**2) & (np.hypot(d[..., 0], d[..., 1]) <= max_distance)
+    return np.where(allowed, m2, np.inf)
+
+
+@njit
+def kalman_update(x: np.ndarray, p: np.ndarray, tracks: np.ndarray, z: np.ndarray, r: np.ndarray,
+                  tau: np.ndarray) -> None:
+    """Kalman updates, in place, of ``tracks`` by their measurements (H = [I, tau I]; Joseph form)."""
+    h = np.zeros((2, 4))
+    for i in range(tracks.shape[0]):
+        t = tracks[i]
+        h[0, 0] = h[1, 1] = 1.0
+        h[0, 2] = h[1, 3] = tau[i]
+        pt = p[t].copy()
+        ph = pt @ h.T  # (4, 2)
+        s = h @ ph + r[i]
+        det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
+        inverse = np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
+        gain = ph @ inverse
+        innovation = z[i] - h @ x[t]
+        x[t] += gain @ innovation
+        joseph = np.eye(4) - gain @ h
+        p[t] = joseph @ pt @ joseph.T + gain @ r[i] @ gain.T
+
+
+def kalman_update_arrays(x: np.ndarray, p: np.ndarray, tracks: np.ndarray, z: np.ndarray, r: np.ndarray,
+                         tau: np.ndarray) -> None:
+    """:func:`kalman_update` with whole-array operations."""
+    pt = p[tracks]
+    h = observation(tau)
+    ht = h.transpose(0, 2, 1)
+    gain = pt @ ht @ inverse2(h @ pt @ ht + r)
+    x[tracks] += (gain @ (z - (h @ x[tracks][:, :, None])[:, :, 0])[:, :, None])[:, :, 0]
+    joseph = np.eye(4) - gain @ h
+    p[tracks] = joseph @ pt @ joseph.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
+
+
+def observation(tau: np.ndarray) -> np.ndarray:
+    """H = [I, tau I] (K, 2, 4) of measurements taken ``tau`` after the stamp."""
+    h = np.zeros((len(tau), 2, 4))
+    h[:, 0, 0] = h[:, 1, 1] = 1.0
+    h[:, 0, 2] = h[:, 1, 3] = tau
+    return h
+
+
+def inverse2(m: np.ndarray) -> np.ndarray:
+    """Inverses of (..., 2, 2) matrices, in closed form."""
+    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
+    out = np.stack((np.stack((d, -b), axis=-1), np.stack((-c, a), axis=-1)), axis=-2)
+    return out / (a * d - b * c)[..., None, None]
+
+
+__all__ = ["gate_costs", "gate_costs_arrays", "inverse2", "kalman_update", "kalman_update_arrays", "observation",
+           "pair_legs", "pair_legs_arrays", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
            "shapes", "shapes_arrays"]

@@ -28,6 +28,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.special import ndtr
 
+from detector import track_kernels as tk
+from detector.compile import COMPILED
 from detector.track_config import TrackConfig
 
 STATE = 4
@@ -161,9 +163,8 @@ class Tracker:
         p[:, :2, :] += dt * p[:, 2:, :]  # F P
         p[:, :, :2] += dt * p[:, :, 2:]  # (F P) F^T
         q = self.config.acceleration_noise
-        p[:, (0, 1), (0, 1)] += q * dt**3 / 3
-        p[:, (0, 1, 2, 3), (2, 3, 0, 1)] += q * dt**2 / 2
-        p[:, (2, 3), (2, 3)] += q * dt
+        a, b, c = q * dt**3 / 3, q * dt**2 / 2, q * dt
+        p += np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, c, 0.0], [0.0, b, 0.0, c]])
 
     def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gated global assignment of measurements to tracks: the paired tracks and their measurements."""
@@ -171,31 +172,19 @@ class Tracker:
         if len(self) == 0 or len(z) == 0:
             return none, none
         # each measurement sees a track where it is ``tau`` after the stamp: H = [I, tau I]
-        h = np.zeros((len(z), 2, STATE))
-        h[:, 0, 0] = h[:, 1, 1] = 1.0
-        h[:, 0, 2] = h[:, 1, 3] = tau
-        d = z[None, :, :] - np.einsum("kij,tj->tki", h, self._x)  # (T, K, 2)
-        s = np.einsum("kij,tjl,kml->tkim", h, self._p, h) + r[None, :, :, :]
-        mahalanobis2 = np.einsum("tki,tkij,tkj->tk", d, _inverse2(s), d)
-        allowed = (mahalanobis2 <= self.config.gate**2) & (np.hypot(d[..., 0], d[..., 1]) <= self.config.max_gate_distance)
+        costs = tk.gate_costs if COMPILED else tk.gate_costs_arrays
+        m2 = costs(self._x, self._p, z, r, tau, self.config.gate, self.config.max_gate_distance)
+        allowed = np.isfinite(m2)
         if not allowed.any():
             return none, none
-        cost = np.where(allowed, mahalanobis2, 1e9)
+        cost = np.where(allowed, m2, 1e9)
         rows, cols = linear_sum_assignment(cost)
         good = allowed[rows, cols]
         return rows[good].astype(np.int64), cols[good].astype(np.int64)
 
     def _correct(self, tracks: np.ndarray, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> None:
         """Kalman updates of ``tracks`` by their measurements, taken ``tau`` after the stamp (Joseph form)."""
-        p = self._p[tracks]
-        h = np.zeros((len(tracks), 2, STATE))
-        h[:, 0, 0] = h[:, 1, 1] = 1.0
-        h[:, 0, 2] = h[:, 1, 3] = tau
-        ht = h.transpose(0, 2, 1)
-        gain = p @ ht @ _inverse2(h @ p @ ht + r)
-        self._x[tracks] += (gain @ (z - (h @ self._x[tracks][:, :, None])[:, :, 0])[:, :, None])[:, :, 0]
-        joseph = np.eye(STATE) - gain @ h
-        self._p[tracks] = joseph @ p @ joseph.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
+        (tk.kalman_update if COMPILED else tk.kalman_update_arrays)(self._x, self._p, tracks, z, r, tau)
 
     def _start(self, z: np.ndarray, r: np.ndarray, stamp: float) -> None:
         n = len(z)
@@ -246,13 +235,6 @@ class Tracker:
             velocity_covariances=velocity_cov.copy(), confirmed=confirmed, moving=moving,
             measurement=measurement, hits=self._hits.copy(),
         )
-
-
-def _inverse2(m: np.ndarray) -> np.ndarray:
-    """Inverses of (..., 2, 2) matrices, in closed form."""
-    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
-    out = np.stack((np.stack((d, -b), axis=-1), np.stack((-c, a), axis=-1)), axis=-2)
-    return out / (a * d - b * c)[..., None, None]
 
 
 def moving_confidence(tracks: TrackArray, min_speed: float) -> np.ndarray:
