@@ -161,7 +161,6 @@ class Bank:
         self._confidence_given = confidence is not None
         self._track_frame: str | None | object = _UNSET
         """The frame the track layer tracks in: its first scan's ``map``, else ``odom``, else the sensor's (None)."""
-        self._directions = self._unit[1:].T.copy()
         self._thresholds = (  # report_rows' settings, in its order
             cfg.th_speed_min, cfg.move_beams, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
             cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
@@ -355,7 +354,7 @@ class Bank:
         if not keep.any():
             return self._empty(stamp, names, transform_ok)
         world_poses = (newest.poses.get(world), oldest.poses.get(world)) if world else (None, None)
-        table = track_rows(tracks, keep, layer.measured, layer.widths(tracks), r, self.geometry, self._directions,
+        table = track_rows(tracks, keep, layer.measured, layer.widths(tracks), r, self.geometry, layer.directions,
                            world_poses,
                            stamp - oldest.stamp, newest.pose_rows(new_index), oldest.pose_rows(old_index))
         covariances = {

@@ -85,7 +85,8 @@ class TrackLayer:
         self.geometry = ScanGeometry(float(angle_min), float(angle_increment), int(n_points))
         angles = self.geometry.angles()
         self._cos, self._sin = np.cos(angles), np.sin(angles)
-        self._directions = np.stack((self._cos, self._sin), axis=1)
+        self.directions = np.stack((self._cos, self._sin), axis=1)
+        """(n, 2) unit vector of each beam, sensor frame."""
         self.range_min, self.range_max = float(range_min), float(range_max)
         self.tracker = Tracker(config.tracks)
         self.memory = StaticMemory(config.static) if config.static is not None else None
@@ -238,8 +239,8 @@ class TrackLayer:
         a, b = np.where(swap, second, first), np.where(swap, first, second)
         pair_beams = np.stack((ends[a, 0], ends[b, 1]), axis=1)
         nearer = np.where(ranges[closest[a]] <= ranges[closest[b]], closest[a], closest[b])
-        span = ranges[pair_beams[:, 1], None] * self._directions[pair_beams[:, 1]] - (
-            ranges[pair_beams[:, 0], None] * self._directions[pair_beams[:, 0]])
+        span = ranges[pair_beams[:, 1], None] * self.directions[pair_beams[:, 1]] - (
+            ranges[pair_beams[:, 0], None] * self.directions[pair_beams[:, 0]])
         leg = is_leg[single]
         sigma = np.concatenate((np.full(len(a), config.person_noise),
                                 np.where(leg, config.leg_noise, config.object_noise)))

@@ -51,6 +51,8 @@ class TrackArray:
     """(T, 2, 2) m^2."""
     velocity_covariances: np.ndarray
     """(T, 2, 2) (m/s)^2."""
+    speed_sigmas: np.ndarray
+    """(T,) standard deviation of each track's speed, along its velocity (m/s)."""
     confirmed: np.ndarray
     """(T,) bool."""
     moving: np.ndarray
@@ -225,14 +227,14 @@ class Tracker:
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
         # the speed's variance along the velocity's direction
         direction = velocities / np.maximum(speed, 1e-12)[:, None]
-        speed_var = np.einsum("ti,tij,tj->t", direction, velocity_cov, direction)
+        sigma = np.sqrt(np.einsum("ti,tij,tj->t", direction, velocity_cov, direction))
         confirmed = self._hits >= self.config.confirm_hits
-        moving = confirmed & (speed > self.config.min_speed) & (speed > self.config.moving_sigmas * np.sqrt(speed_var))
+        moving = confirmed & (speed > self.config.min_speed) & (speed > self.config.moving_sigmas * sigma)
         self._moving = moving
         return TrackArray(
             stamp=float(self.stamp), ids=self._ids.copy(), positions=self._x[:, :2].copy(),
             velocities=velocities.copy(), position_covariances=self._p[:, :2, :2].copy(),
-            velocity_covariances=velocity_cov.copy(), confirmed=confirmed, moving=moving,
+            velocity_covariances=velocity_cov.copy(), speed_sigmas=sigma, confirmed=confirmed, moving=moving,
             measurement=measurement, hits=self._hits.copy(),
         )
 
@@ -240,9 +242,7 @@ class Tracker:
 def moving_confidence(tracks: TrackArray, min_speed: float) -> np.ndarray:
     """Probability that each track's speed exceeds ``min_speed``, its speed taken as Gaussian."""
     speed = np.hypot(tracks.velocities[:, 0], tracks.velocities[:, 1])
-    direction = tracks.velocities / np.maximum(speed, 1e-12)[:, None]
-    sigma = np.sqrt(np.einsum("ti,tij,tj->t", direction, tracks.velocity_covariances, direction))
-    return ndtr((speed - min_speed) / np.maximum(sigma, 1e-9))
+    return ndtr((speed - min_speed) / np.maximum(tracks.speed_sigmas, 1e-9))
 
 
 __all__ = ["TrackArray", "TrackConfig", "Tracker", "moving_confidence"]

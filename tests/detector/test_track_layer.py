@@ -212,6 +212,6 @@ def test_the_track_layer_keeps_the_frame_of_its_first_scan_and_coasts_through_sc
     t, truth, sensor, ranges = scans[30]
     out = bank.add_scan(t, ranges)  # no odom pose: the scan cannot be placed, the tracks coast
     assert set(out.track_ids.tolist()) <= before and len(out) >= 2
-    assert (bank.track_layer.tracker.update.__self__ is bank.track_layer.tracker) and len(bank.track_layer.measured) == 0
+    assert len(bank.track_layer.measured) == 0
     later = bank.add_scan(scans[31][0], scans[31][3], poses={"odom": scans[31][2]})
     assert set(later.track_ids.tolist()) & before
