@@ -7,10 +7,11 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal, Mapping
 
-from detector.validation import check_bool, check_int, check_number, from_mapping
+from detector.validation import check_bool, check_choice, check_int, check_number, from_mapping
 
 PassSide = Literal["none", "right", "left"]
 RobotMoment = Literal["velocity", "intent"]
+GovernorReference = Literal["field", "base"]
 
 @dataclass(frozen=True)
 class FlowFieldConfig:
@@ -58,6 +59,16 @@ class FlowFieldConfig:
     """Clearance beyond which an object's core does not repel."""
     core_horizon: float = 1.5
     """The core covers the object's straight path over this many seconds ahead (0: a disk at its position)."""
+    ttc_horizon: float = 0.0
+    """Fix: time-to-collision weighting (s; 0: off, published). Each object's dipole and core are scaled by
+    :func:`flowfield.fields.meeting_weights`: how close and how soon the robot, moving at its intended velocity,
+    would pass it within this horizon; objects it would pass wide, or only later, or that move away neither
+    repel it nor slow it down."""
+    ttc_margin: float = 0.5
+    """Time-to-collision weighting: an object passed with a gap (m, edge to edge) wider than this has no weight."""
+    relative_core: bool = False
+    """Fix: an object's core is swept along its velocity relative to the robot's intended velocity (the way it
+    comes at the robot) instead of its own velocity (``object_core``)."""
     pass_side: PassSide = "right"
     """Fix: side to pass on when the dynamic repulsion opposes the way forward (``none``: published)."""
     pass_behind_speed: float = 0.25
@@ -79,6 +90,12 @@ class FlowFieldConfig:
     objects moving at constant velocity; if it meets one, the nearest command that stays clear is used instead."""
     governor_step: float = 0.1
     """Governor: paths are checked at this time step (s)."""
+    governor_reference: GovernorReference = "field"
+    """Governor: when the field's command meets an object, the clear alternative nearest the field's command
+    (``field``) is used, or the one nearest the base field's (``base``: along the path at the allowed speed,
+    the most progress), so detours the object terms asked for are not kept once the way is clear."""
+    governor_headings: int = 16
+    """Governor: headings of a holonomic robot's alternatives (each at 1/3, 2/3 and all of ``v_max``)."""
     governor_margin: float = 0.12
     """Governor: gap (m) between the robot's edge and an object's edge that counts as meeting it."""
     goal_fade_distance: float = 1.5
@@ -105,15 +122,18 @@ class FlowFieldConfig:
         for name in ("path_lookahead", "static_gain", "static_influence", "dipole_rho",
                      "dipole_gamma", "dipole_gain", "dipole_saturation", "object_radius",
                      "core_gain", "core_influence", "pass_behind_speed", "path_trust_distance",
-                     "replan_distance", "governor_step", "memory_gate"):
+                     "replan_distance", "governor_step", "memory_gate", "ttc_margin"):
             check_number(name, getattr(self, name), 0.0, math.inf, low_open=True)
         check_number("static_rho_max", self.static_rho_max, 1.0, math.inf, low_open=True)
         for name in ("dipole_threshold", "dipole_softening", "core_horizon", "tangential_gain",
                      "lidar_map_tolerance", "governor_horizon", "governor_margin", "memory_hold",
-                     "goal_fade_distance", "lidar_range", "lidar_object_tolerance", "path_margin"):
+                     "goal_fade_distance", "lidar_range", "lidar_object_tolerance", "path_margin",
+                     "ttc_horizon"):
             check_number(name, getattr(self, name), 0.0, math.inf)
         check_int("governor_lidar_points", self.governor_lidar_points, 0, 10_000)
-        for name in ("object_core", "smooth_dipole", "progress_preserving_repulsion"):
+        check_int("governor_headings", self.governor_headings, 4, 360)
+        check_choice("governor_reference", self.governor_reference, ("field", "base"))
+        for name in ("object_core", "relative_core", "smooth_dipole", "progress_preserving_repulsion"):
             check_bool(name, getattr(self, name))
         if self.robot_moment not in ("velocity", "intent"):
             raise ValueError(f"robot_moment must be 'velocity' or 'intent', got {self.robot_moment!r}")
@@ -127,8 +147,24 @@ class FlowFieldConfig:
         """The dipole flow field as published: every fix of this project switched off."""
         return cls.from_dict(
             dict(object_core=False, pass_side="none", smooth_dipole=False, robot_moment="velocity",
-                 progress_preserving_repulsion=False, governor_horizon=0.0, memory_hold=0.0, goal_fade_distance=0.0,
+                 progress_preserving_repulsion=False, governor_horizon=0.0, ttc_horizon=0.0, memory_hold=0.0, goal_fade_distance=0.0,
                  lidar_range=0.0, lidar_object_tolerance=0.0, path_margin=0.0, name="published")
+            | overrides
+        )
+
+    @classmethod
+    def crowd(cls, **overrides: Any) -> FlowFieldConfig:
+        """For a holonomic robot in an open crowd (CrowdNav's circle crossing): objects repel only when the
+        robot would meet them soon, and the governor keeps the most progress that stays clear.
+
+        Time-to-collision weighting, cores swept relative to the robot, the governor ranking its alternatives
+        by the base field's command among 32 holonomic headings, with a wider margin (people who do not see
+        the robot swerve round each other); measured on ``crowdnav_circle`` (on the unicycle's crossing
+        traffic the default does better).
+        """
+        return cls.from_dict(
+            dict(ttc_horizon=3.0, ttc_margin=0.3, relative_core=True, governor_reference="base",
+                 governor_headings=32, governor_margin=0.15, name="crowd")
             | overrides
         )
 
@@ -182,6 +218,13 @@ class ControllerConfig:
         check_number("reverse_speed", self.reverse_speed, 0.0, math.inf)
         if not isinstance(self.name, str):
             raise TypeError(f"name must be a string, got {self.name!r}")
+
+    @classmethod
+    def full_speed(cls, **overrides: Any) -> ControllerConfig:
+        """For a robot that reaches any velocity within a control step and has the governor checking every step:
+        no slowing down in advance, only within a few centimetres of contact, at the goal and in a vanishing field."""
+        return cls.from_dict(dict(slow_clearance=0.02, slow_goal_distance=0.2, field_speed_scale=0.05,
+                                  name="full_speed") | overrides)
 
     @classmethod
     def published(cls, **overrides: Any) -> ControllerConfig:

@@ -127,12 +127,14 @@ class PairGeometry:
 
 
 def dipole_raw(points: FloatArray, robot_moments: FloatArray, positions: FloatArray, moments: FloatArray,
-               config: FlowFieldConfig, pairs: PairGeometry | None = None) -> FloatArray:
+               config: FlowFieldConfig, pairs: PairGeometry | None = None,
+               weights: FloatArray | None = None) -> FloatArray:
     """Sum over objects of the repulsive dipole-dipole force on a robot at each point, before shaping.
 
     ``F = rho/|r|^(4 gamma) [(Mj.r)Mk + (Mk.r)Mj + (Mj.Mk) r - 5 (Mj.r)(Mk.r) r]`` with ``r`` the unit
     vector from robot to object. Published form: flipped when it points towards the object; smooth
-    form: its towards-the-object part reflected (continuous) and the distance softened.
+    form: its towards-the-object part reflected (continuous) and the distance softened. ``weights``
+    ``(K, N)`` scale each pair (:func:`meeting_weights`).
     """
     g = pairs or PairGeometry.of(points, positions)
     ux, uy = g.rx * g.inv_dist, g.ry * g.inv_dist
@@ -147,6 +149,8 @@ def dipole_raw(points: FloatArray, robot_moments: FloatArray, positions: FloatAr
         coef = config.dipole_rho / (dist2 * dist2)
     else:
         coef = config.dipole_rho * dist2 ** (-2.0 * config.dipole_gamma)
+    if weights is not None:
+        coef = coef * weights
     jrkr = jr * kr
     # F.r = coef (jk - 3 jr kr): the radial part, known without forming F
     towards = coef * (jk - 3.0 * jrkr)
@@ -174,18 +178,46 @@ def shape_dipole(raw: FloatArray, config: FlowFieldConfig) -> FloatArray:
     return size[:, None] * direction
 
 
+def meeting_weights(pairs: PairGeometry, robot_velocities: FloatArray, velocities: FloatArray, robot_radius: float,
+                    config: FlowFieldConfig, radii: FloatArray | None = None) -> FloatArray:
+    """How much each object ``(K, N)`` matters to a robot at each point moving at ``robot_velocities`` ``(N, 2)``.
+
+    Both move at constant velocity for ``ttc_horizon`` s. With ``t`` the time of
+    their closest approach within it and ``gap`` the edge-to-edge gap then, the
+    weight is ``(1 - gap / ttc_margin) (1 - t / ttc_horizon)``, clipped to [0, 1]:
+    1 for an object in contact, 0 for one the robot would pass wider than
+    ``ttc_margin`` or only later, and for one moving away unless it is that close now.
+    """
+    horizon = config.ttc_horizon
+    ux = velocities[:, 0, None] - robot_velocities[:, 0]
+    uy = velocities[:, 1, None] - robot_velocities[:, 1]
+    closing = -(pairs.rx * ux + pairs.ry * uy)
+    t = np.minimum(np.maximum(closing / np.maximum(ux * ux + uy * uy, 1e-12), 0.0), horizon)
+    ax, ay = pairs.rx + t * ux, pairs.ry + t * uy
+    gap = np.sqrt(ax * ax + ay * ay) - object_radii(radii, config)[:, None] - robot_radius
+    meets = 1.0 - np.minimum(np.maximum(gap / config.ttc_margin, 0.0), 1.0)
+    return meets * (1.0 - t / horizon)
+
+
 def object_core(points: FloatArray, positions: FloatArray, velocities: FloatArray, robot_radius: float,
                 config: FlowFieldConfig, pairs: PairGeometry | None = None,
-                radii: FloatArray | None = None) -> FloatArray:
+                radii: FloatArray | None = None, weights: FloatArray | None = None,
+                robot_velocities: FloatArray | None = None) -> FloatArray:
     """Speed-independent push ``core_gain (1 - c/core_influence)^2`` away from each object, summed ``(N, 2)``.
 
     ``c`` is the gap between the robot's edge and the edge of the object swept
     along its path for ``core_horizon`` seconds, so a robot is pushed out of a
     mover's way as well as away from a stopped object. ``radii`` ``(K,)``
-    default to ``config.object_radius``.
+    default to ``config.object_radius``; ``weights`` ``(K, N)`` scale each pair (:func:`meeting_weights`).
+    With ``robot_velocities`` ``(N, 2)`` the sweep follows the object's velocity relative to the robot's: the
+    way it comes at a robot moving so, and the core pushes the robot off the course that would meet it rather
+    than off the object's own track (which a robot moving alongside a crosser would follow for a long way).
     """
     g = pairs or PairGeometry.of(points, positions)
     sx, sy = velocities[:, 0, None] * config.core_horizon, velocities[:, 1, None] * config.core_horizon
+    if robot_velocities is not None:
+        sx = sx - robot_velocities[:, 0] * config.core_horizon
+        sy = sy - robot_velocities[:, 1] * config.core_horizon
     inv_sweep2 = 1.0 / np.maximum(sx * sx + sy * sy, 1e-12)
     # robot minus the nearest point of the swept segment; g.rx, g.ry point the other way
     t = np.minimum(np.maximum(-(g.rx * sx + g.ry * sy) * inv_sweep2, 0.0), 1.0)
@@ -194,15 +226,19 @@ def object_core(points: FloatArray, positions: FloatArray, velocities: FloatArra
     reach = object_radii(radii, config)[:, None] + robot_radius
     closeness = 1.0 - np.minimum(np.maximum((dist - reach) / config.core_influence, 0.0), 1.0)
     scale = config.core_gain * closeness * closeness / dist
+    if weights is not None:
+        scale = scale * weights
     return _rows((scale * ax).sum(axis=0), (scale * ay).sum(axis=0))
 
 
 def object_clearance(pairs: PairGeometry, robot_radius: float, config: FlowFieldConfig,
-                     radii: FloatArray | None = None) -> FloatArray:
-    """Smallest gap between the robot's edge and an object's edge at its present position ``(N,)``."""
-    if radii is None:
-        return np.sqrt(pairs.dist2.min(axis=0)) - config.object_radius - robot_radius
-    return (np.sqrt(pairs.dist2) - radii[:, None]).min(axis=0) - robot_radius
+                     radii: FloatArray | None = None, weights: FloatArray | None = None) -> FloatArray:
+    """Smallest gap between the robot's edge and an object's edge at its present position ``(N,)``;
+    with ``weights`` ``(K, N)``, among the objects of positive weight only (inf when none)."""
+    gaps = np.sqrt(pairs.dist2) - object_radii(radii, config)[:, None] - robot_radius
+    if weights is not None:
+        gaps = np.where(weights > 0.0, gaps, np.inf)
+    return gaps.min(axis=0)
 
 
 def object_radii(radii: FloatArray | None, config: FlowFieldConfig) -> FloatArray:

@@ -127,9 +127,10 @@ def first_contact(origin: FloatArray, paths: Paths, times: FloatArray, obstacles
 
 
 def choose(candidates: FloatArray, contact: FloatArray, scale: FloatArray,
-           previous: tuple[float, float] | None = None) -> int:
-    """Index of the command to use: 0 (the field's) when clear, else the clear one nearest the field's (and,
-    half as much, the ``previous`` step's choice), else the one that meets something latest.
+           previous: tuple[float, float] | None = None, reference: tuple[float, float] | None = None) -> int:
+    """Index of the command to use: 0 (the field's) when clear, else the clear one nearest ``reference``
+    (default: the field's; and, half as much, the ``previous`` step's choice), else the one that meets
+    something latest.
 
     ``contact`` ``(C,)`` is each candidate's first contact time (inf: clear); ``scale`` ``(2,)``
     normalises the command components in the distances. Leaning towards the previous choice stops the
@@ -138,7 +139,8 @@ def choose(candidates: FloatArray, contact: FloatArray, scale: FloatArray,
     clear = np.isinf(contact)
     if clear[0]:
         return 0
-    distance = (((candidates - candidates[0]) / scale) ** 2).sum(axis=1)
+    target = candidates[0] if reference is None else np.asarray(reference, dtype=float)
+    distance = (((candidates - target) / scale) ** 2).sum(axis=1)
     if previous is not None:
         distance = distance + 0.5 * (((candidates - np.asarray(previous)) / scale) ** 2).sum(axis=1)
     chosen = clear if clear.any() else contact == contact.max()
@@ -173,9 +175,9 @@ def unicycle_candidates(command: tuple[float, float], v_max: float, w_max: float
     return Candidates(commands, holds)
 
 
-def holonomic_candidates(command: tuple[float, float], v_max: float) -> Candidates:
-    """The field's velocity first, then it slowed down (to standing still), then 16 headings x 3 speeds, held."""
-    angles = np.linspace(-math.pi, math.pi, 16, endpoint=False)
+def holonomic_candidates(command: tuple[float, float], v_max: float, headings: int = 16) -> Candidates:
+    """The field's velocity first, then it slowed down (to standing still), then ``headings`` x 3 speeds, held."""
+    angles = np.linspace(-math.pi, math.pi, headings, endpoint=False)
     speeds = v_max * np.array([1.0 / 3.0, 2.0 / 3.0, 1.0])
     ring = (speeds[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)[None]).reshape(-1, 2)
     field = np.array([command], dtype=float)

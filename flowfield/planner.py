@@ -10,8 +10,8 @@ import numpy as np
 from flowfield.config import FlowFieldConfig
 from flowfield.controllers import Controller, HolonomicCommand, UnicycleCommand, UnicycleController
 from flowfield.fields import (
-    FieldTerms, PairGeometry, attraction, dipole_raw, keep_progress, nearest_points, object_clearance, object_core,
-    object_radii, repulsion_from, shape_dipole, tangential,
+    FieldTerms, PairGeometry, attraction, dipole_raw, keep_progress, meeting_weights, nearest_points, object_clearance,
+    object_core, object_radii, repulsion_from, shape_dipole, tangential,
 )
 from flowfield.global_path import GlobalPath, GridRouter, NoPathError, PathQuery, format_numbers
 from flowfield.governor import (
@@ -133,7 +133,12 @@ class FlowFieldPlanner:
         if self.config.governor_horizon > 0.0 and (len(positions) or len(lidar)):
             obstacles = self._obstacles(position, positions, velocities, radii, lidar, owners)
             if len(obstacles.positions):
-                command = self._govern(command, (x, y, yaw), velocity, obstacles)
+                reference = command
+                if self.config.governor_reference == "base":
+                    base = terms.attraction[0].tolist()
+                    reference = self.controller.command(base, base, yaw, float(terms.clearance[0]),
+                                                        math.hypot(gx - x, gy - y))
+                command = self._govern(command, reference, (x, y, yaw), velocity, obstacles)
         return command
 
     def _obstacles(self, position: FloatArray, positions: FloatArray, velocities: FloatArray,
@@ -162,9 +167,11 @@ class FlowFieldPlanner:
             radii = np.concatenate([radii, np.zeros(k)])
         return Obstacles(positions, velocities, radii, self.map, self.robot_radius)
 
-    def _govern(self, command: UnicycleCommand | HolonomicCommand, pose: tuple[float, float, float],
-                velocity: FloatArray, obstacles: Obstacles) -> UnicycleCommand | HolonomicCommand:
-        """The governor's choice between ``command`` and its alternatives (see :mod:`flowfield.governor`)."""
+    def _govern(self, command: UnicycleCommand | HolonomicCommand, reference: tuple[float, float],
+                pose: tuple[float, float, float], velocity: FloatArray,
+                obstacles: Obstacles) -> UnicycleCommand | HolonomicCommand:
+        """The governor's choice between ``command`` and its alternatives, ranked by closeness to ``reference``
+        (see :mod:`flowfield.governor`)."""
         cfg, limits = self.config, self.controller.config
         times = self._times
         x, y, yaw = pose
@@ -180,11 +187,11 @@ class FlowFieldPlanner:
             candidates = unicycle_candidates(command, limits.v_max, limits.w_max, limits.reverse_speed)
             scale = np.array([limits.v_max, limits.w_max])
         else:
-            candidates = holonomic_candidates(command, limits.v_max)
+            candidates = holonomic_candidates(command, limits.v_max, cfg.governor_headings)
             scale = np.array([limits.v_max, limits.v_max])
         paths = self._paths_of(candidates, x, y, yaw, velocity, times)
         contact = first_contact(origin, paths, times, obstacles, cfg.governor_margin)
-        index = choose(candidates.commands, contact, scale, self._governed)
+        index = choose(candidates.commands, contact, scale, self._governed, reference)
         chosen = candidates.commands[index].tolist()
         self._governed = None if index == 0 else (chosen[0], chosen[1])
         return UnicycleCommand(*chosen) if unicycle else HolonomicCommand(*chosen)
@@ -264,9 +271,10 @@ class FlowFieldPlanner:
         path = self.path
         query = path.query(points) if query is None else query
         att = attraction(points, query, path.goal)
+        norm = np.maximum(np.hypot(att[:, 0], att[:, 1]), 1e-12)
+        intent = att * (self.controller.config.v_max / norm)[:, None]
         if moments is None or cfg.robot_moment == "intent":
-            norm = np.maximum(np.hypot(att[:, 0], att[:, 1]), 1e-12)
-            moments = att * (self.controller.config.v_max / norm)[:, None]
+            moments = intent
 
         zeros = np.zeros_like(points)
         map_rep, lidar_rep, dipole, core, pairs = zeros, zeros, zeros, zeros, None
@@ -282,10 +290,14 @@ class FlowFieldPlanner:
             clearance = np.minimum(clearance, lidar_clearance)
         if len(positions):
             pairs = PairGeometry.of(points, positions)
-            dipole = shape_dipole(dipole_raw(points, moments, positions, velocities, cfg, pairs), cfg)
+            weights = None
+            if cfg.ttc_horizon > 0.0:
+                weights = meeting_weights(pairs, intent, velocities, self.robot_radius, cfg, radii)
+            dipole = shape_dipole(dipole_raw(points, moments, positions, velocities, cfg, pairs, weights), cfg)
             if cfg.object_core:
-                core = object_core(points, positions, velocities, self.robot_radius, cfg, pairs, radii)
-            clearance = np.minimum(clearance, object_clearance(pairs, self.robot_radius, cfg, radii))
+                core = object_core(points, positions, velocities, self.robot_radius, cfg, pairs, radii, weights,
+                                   intent if cfg.relative_core else None)
+            clearance = np.minimum(clearance, object_clearance(pairs, self.robot_radius, cfg, radii, weights))
         if cfg.goal_fade_distance > 0.0 and (len(positions) or len(lidar)):
             # the goal stays reachable next to a standing person: the governor, not the field, keeps it safe there
             goal = path.goal

@@ -9,6 +9,7 @@ import numpy as np
 from agents.envs import Perception
 from agents.policies.interface import Policy, holonomic_action, lidar_points, objects_of, robot_state, unicycle_action
 from agents.scene import Scene
+from mof_env import RobotConfig
 from flowfield import ControllerConfig, FlowFieldConfig, FlowFieldPlanner, HolonomicController, UnicycleController
 from flowfield.object_memory import ObjectMemory
 
@@ -21,7 +22,9 @@ class FlowFieldPolicy(Policy):
 
     ``dipoles=False`` gives the base flow field (global path + static
     repulsion) that ignores moving objects. ``config`` defaults to this
-    project's field; ``FlowFieldConfig.published()`` is the method as published.
+    project's field, and for an agile robot (:func:`is_agile`: CrowdNav's) to
+    ``FlowFieldConfig.crowd()`` with the ``ControllerConfig.full_speed()``
+    speed laws; ``FlowFieldConfig.published()`` is the method as published.
     With ``config.memory_hold`` > 0 objects that drop out of perception are
     remembered (:class:`flowfield.object_memory.ObjectMemory`); with
     ``config.lidar_range`` > 0 the returns of the step's scan (``info["scan"]``,
@@ -31,24 +34,29 @@ class FlowFieldPolicy(Policy):
     def __init__(self, perception: Perception = "detector", config: FlowFieldConfig | None = None,
                  dipoles: bool = True, name: str = "flowfield") -> None:
         self.perception = perception
+        self._given = config
         self.config = config or FlowFieldConfig()
         self.dipoles = dipoles
         self.name = name
         self._planner: FlowFieldPlanner | None = None
-        self._planner_key: tuple[str, float, str, float, float, float] | None = None
+        self._planner_key: tuple[str, float, str, float, float, float, bool] | None = None
         self._memory = ObjectMemory(self.config.memory_hold, self.config.memory_gate)
 
     def reset(self, scene: Scene) -> None:
         super().reset(scene)
         robot = scene.robot
+        agile = is_agile(robot, scene.control_dt)
         key = (scene.map_key, robot.radius, robot.kinematics, robot.max_speed, robot.max_angular_speed,
-               robot.max_acceleration)
+               robot.max_acceleration, agile)
         if self._planner is None or key != self._planner_key:
             # The grid router's distance fields depend only on the map and the robot: reuse them across episodes.
-            controller_config = ControllerConfig(
-                v_max=robot.max_speed, w_max=robot.max_angular_speed,
-                reverse_speed=min(REVERSE_SPEED, robot.max_reverse_speed), max_acceleration=robot.max_acceleration,
-            )
+            limits = dict(v_max=robot.max_speed, w_max=robot.max_angular_speed,
+                          reverse_speed=min(REVERSE_SPEED, robot.max_reverse_speed),
+                          max_acceleration=robot.max_acceleration)
+            controller_config = ControllerConfig.full_speed(**limits) if agile else ControllerConfig(**limits)
+            if self._given is None:
+                self.config = FlowFieldConfig.crowd() if agile else FlowFieldConfig()
+                self._memory = ObjectMemory(self.config.memory_hold, self.config.memory_gate)
             kind = UnicycleController if robot.kinematics == "unicycle" else HolonomicController
             self._planner = FlowFieldPlanner(scene.grid(), robot.radius, self.config, kind(controller_config))
             self._planner_key = key
@@ -74,4 +82,14 @@ class FlowFieldPolicy(Policy):
         return holonomic_action(np.array(command), pose[2], robot)
 
 
-__all__ = ["FlowFieldPolicy", "REVERSE_SPEED"]
+def is_agile(robot: RobotConfig, control_dt: float) -> bool:
+    """Whether ``robot`` is holonomic and reaches any velocity within one control step of ``control_dt`` s.
+
+    Such a robot (CrowdNav's, whose velocity is set every step) can leave the
+    way of anyone at the next step, so the governor's check every step keeps
+    it safe without slowing in advance or keeping wide of people it will not meet.
+    """
+    return robot.kinematics == "holonomic" and 2.0 * robot.max_speed <= robot.max_acceleration * control_dt
+
+
+__all__ = ["FlowFieldPolicy", "REVERSE_SPEED", "is_agile"]
