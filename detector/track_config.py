@@ -20,7 +20,7 @@ Report = Literal["moving", "people"]
 class TrackConfig:
     """Settings of the track layer; metres, seconds."""
 
-    acceleration_noise: float = 0.5
+    acceleration_noise: float = 0.35
     """Spectral density of the white-noise acceleration (m^2/s^3): how fast a track's velocity may change."""
     measurement_noise: float = 0.05
     """Standard deviation of a measured position (m), unless the caller gives one per measurement."""
@@ -45,6 +45,9 @@ class TrackConfig:
     """A track moves only above this speed (m/s) ..."""
     moving_sigmas: float = 1.0
     """... and above this many standard deviations of its speed."""
+    still_sigmas: float = 0.5
+    """A moving track stays moving while its speed exceeds ``min_speed`` and this many standard deviations
+    (at most ``moving_sigmas``): a walker's speed dips at every step, a stopped one's falls below ``min_speed``."""
 
     def __post_init__(self) -> None:
         check_number("tracks.acceleration_noise", self.acceleration_noise, 0.0, 1e4, low_open=True)
@@ -59,6 +62,7 @@ class TrackConfig:
         check_number("tracks.merge_speed", self.merge_speed, 0.0, 100.0)
         check_number("tracks.min_speed", self.min_speed, 0.0, 100.0)
         check_number("tracks.moving_sigmas", self.moving_sigmas, 0.0, 100.0)
+        check_number("tracks.still_sigmas", self.still_sigmas, 0.0, self.moving_sigmas)
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,9 @@ class TrackLayerConfig:
     cluster_distance_max: float = 0.4
     """... up to this (m)."""
     min_beams: int = 2
+    """Segments of fewer returns start no track ..."""
+    track_beams: int = 1
+    """... but, with this many or more, update the confirmed tracks they meet (a far leg between two beams)."""
     max_width: float = 0.8
     """Wider segments are structure."""
     pair_legs: bool = True
@@ -147,6 +154,7 @@ class TrackLayerConfig:
         check_number("track_layer.grazing_angle", self.grazing_angle, 0.0, math.pi / 2, low_open=True)
         check_number("track_layer.cluster_distance_max", self.cluster_distance_max, self.cluster_distance, 10.0)
         check_int("track_layer.min_beams", self.min_beams, 1, 10_000)
+        check_int("track_layer.track_beams", self.track_beams, 1, self.min_beams)
         check_number("track_layer.max_width", self.max_width, 0.0, 100.0, low_open=True)
         check_bool("track_layer.pair_legs", self.pair_legs)
         check_number("track_layer.leg_width", self.leg_width, 0.0, self.max_width, low_open=True)

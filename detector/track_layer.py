@@ -7,7 +7,9 @@ One scan at a time, :class:`TrackLayer`
    than ``cluster_distance``, or than a surface seen ``grazing_angle`` off
    edge-on spaces them at their range (up to ``cluster_distance_max``); it
    keeps those of ``min_beams`` or more returns no wider than ``max_width``
-   and over less than half a turn;
+   and over less than half a turn, and those of ``track_beams`` or more as
+   *weak* segments, which update confirmed tracks but start none (a far
+   leg seen by one beam);
 2. places them in the world frame with the sensor's pose (``map``, else
    ``odom``);
 3. leaves out segments whose returns lie mostly in the static memory's
@@ -68,6 +70,8 @@ class Measurements:
     """(K,) the beam of its nearest return."""
     widths: np.ndarray
     """(K,) distance between its outermost returns (m)."""
+    starts: np.ndarray
+    """(K,) bool: it may start a track (it has a segment of ``min_beams`` or more returns)."""
 
     def __len__(self) -> int:
         return int(self.positions.shape[0])
@@ -110,7 +114,7 @@ class TrackLayer:
         self.measured = self.measure(stamp, ranges, pose, time_increment)
         m = self.measured
         delays = None if time_increment == 0 else time_increment * _middle(m.beams, self.geometry.n_points)
-        tracks = self.tracker.update(stamp, m.positions, m.noise, delays)
+        tracks = self.tracker.update(stamp, m.positions, m.noise, delays, m.starts)
         self._remember(tracks)
         return tracks
 
@@ -119,7 +123,8 @@ class TrackLayer:
         if self.tracker.stamp is not None and stamp <= self.tracker.stamp:
             raise ValueError(f"stamp {stamp} is not after the previous one ({self.tracker.stamp})")
         self.measured = Measurements(np.zeros((0, 2)), np.zeros((0, 2, 2)), np.zeros(0, dtype=np.int64),
-                                     np.zeros((0, 2), dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
+                                     np.zeros((0, 2), dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0),
+                                     np.zeros(0, dtype=bool))
         self._last_pose = (None, None)
         tracks = self.tracker.update(stamp, self.measured.positions, self.measured.noise)
         self._remember(tracks)
@@ -176,7 +181,8 @@ class TrackLayer:
         width = np.hypot(*(points[last] - points[first]).T)
         # a segment over more than half a turn surrounds the sensor: never an object
         half_turn = ((beam[last] - beam[first]) % g.n_points + 1) * abs(g.angle_increment)
-        keep = (size >= config.min_beams) & (width <= config.max_width) & (half_turn <= math.pi)
+        keep = (size >= min(config.track_beams, config.min_beams)) & (width <= config.max_width) & (
+            half_turn <= math.pi)
         if memory is not None:
             # what a moving track is about to meet is its object: it neither builds nor meets the static memory
             guarded = self._guarded(stamp, mean @ rotation.T + (x, y))
@@ -184,7 +190,7 @@ class TrackLayer:
             candidate = (keep & ~guarded)[labels]
             static = np.bincount(labels[candidate], weights=memory.static(returns[candidate]), minlength=count)
             keep &= guarded | (static < memory.config.static_share * size)
-        first, last, closest = first[keep], last[keep], closest[keep]
+        first, last, closest, strong = first[keep], last[keep], closest[keep], size[keep] >= config.min_beams
         shapes = (tk.shapes if COMPILED else tk.shapes_arrays)(
             points, mean[keep], first, last, beam, r, g.n_points, g.sees_360, abs(g.angle_increment),
             config.radius_max, config.leg_width, self.range_min,
@@ -194,7 +200,7 @@ class TrackLayer:
         chord = (points[last] - points[first]) @ rotation.T
         along = np.where(hidden, config.occluded_noise, 0.0)
         uncertain = _along(chord, along) + _along(shapes[0] @ rotation.T, depth)  # along the bearing: depth
-        return self._pair_legs(centres, width[keep], ends, beam[closest], r, uncertain)
+        return self._pair_legs(centres, width[keep], ends, beam[closest], r, uncertain, strong)
 
     # ------------------------------------------------------------ internals
     def _sensor_motion(self, stamp: float, pose: Pose2D | None) -> np.ndarray | None:
@@ -218,7 +224,7 @@ class TrackLayer:
         return d.min(axis=1) <= self.config.moving_guard
 
     def _pair_legs(self, centres: np.ndarray, widths: np.ndarray, ends: np.ndarray, closest: np.ndarray,
-                   ranges: np.ndarray, along: np.ndarray) -> Measurements:
+                   ranges: np.ndarray, along: np.ndarray, strong: np.ndarray) -> Measurements:
         """Closest pairs of legs first; unpaired legs and other segments pass alone."""
         config = self.config
         is_leg = widths <= config.leg_width if config.pair_legs else np.zeros(len(widths), dtype=bool)
@@ -226,12 +232,13 @@ class TrackLayer:
         first, second = (tk.pair_legs if COMPILED else tk.pair_legs_arrays)(centres, legs, config.pair_distance)
         alone = np.ones(len(centres), dtype=bool)
         alone[first], alone[second] = False, False
-        single = np.flatnonzero(alone)
-        return self._measurements(first, second, single, centres, widths, ends, closest, is_leg, ranges, along)
+        single = np.flatnonzero(alone & strong)  # a weak segment counts only as one of a pair of legs
+        return self._measurements(first, second, single, centres, widths, ends, closest, is_leg, ranges, along,
+                                  strong)
 
     def _measurements(self, first: np.ndarray, second: np.ndarray, single: np.ndarray, centres: np.ndarray,
                       widths: np.ndarray, ends: np.ndarray, closest: np.ndarray, is_leg: np.ndarray,
-                      ranges: np.ndarray, along: np.ndarray) -> Measurements:
+                      ranges: np.ndarray, along: np.ndarray, strong: np.ndarray) -> Measurements:
         """One measurement per pair of legs (first), then one per segment left alone."""
         config, n = self.config, self.geometry.n_points
         # a pair runs from the leg met first to the other, the shorter way round the scan
@@ -253,6 +260,7 @@ class TrackLayer:
             beams=np.concatenate((pair_beams, ends[single])),
             closest=np.concatenate((nearer, closest[single])),
             widths=np.concatenate((np.hypot(span[:, 0], span[:, 1]), widths[single])),
+            starts=np.concatenate((strong[a] | strong[b], strong[single])),
         )
 
 

@@ -16,7 +16,8 @@
 - of two tracks closer than ``merge_distance`` and moving alike, the one with
   fewer updates is deleted;
 - a track *moves* when its speed exceeds both ``min_speed`` and
-  ``moving_sigmas`` standard deviations of its speed estimate.
+  ``moving_sigmas`` standard deviations of its speed estimate, and keeps
+  moving while it exceeds ``min_speed`` and ``still_sigmas`` of them.
 """
 
 from __future__ import annotations
@@ -93,37 +94,42 @@ class Tracker:
         return x[:, :2] + x[:, 2:] * (stamp - self.stamp)
 
     def update(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None = None,
-               delays: np.ndarray | None = None) -> TrackArray:
+               delays: np.ndarray | None = None, starts: np.ndarray | None = None) -> TrackArray:
         """Predict every track to ``stamp``, pair them with the measured ``positions`` (K, 2) and update.
 
         ``noise``: each measurement's position standard deviation (K,), m, or
         its position covariance (K, 2, 2), m^2; the config's
         ``measurement_noise`` when None. ``delays``: when each position was
         measured, in seconds after ``stamp`` (K,) (a spinning sensor's beams);
-        None: at ``stamp``. The tracks report their states at ``stamp``.
+        None: at ``stamp``. ``starts``: which measurements may start a track
+        when no track takes them (K,) bool; the others update only confirmed
+        tracks; None: all. The tracks report their states at ``stamp``.
         """
         stamp, z, r = self._checked(stamp, positions, noise)
         tau = np.zeros(len(z)) if delays is None else np.asarray(delays, dtype=float).reshape(-1)
         if tau.shape != (len(z),) or not np.isfinite(tau).all():
             raise ValueError(f"delays must be {len(z)} finite times (s), got {delays!r}")
+        may_start = np.ones(len(z), dtype=bool) if starts is None else np.asarray(starts)
+        if may_start.shape != (len(z),) or may_start.dtype != bool:
+            raise ValueError(f"starts must be {len(z)} booleans, got {starts!r}")
         if self.stamp is not None:
             self._predict(stamp - self.stamp)
         self.stamp = stamp
-        tracks, paired = self._assign(z, r, tau)
+        tracks, paired = self._assign(z, r, tau, may_start)
         measurement = np.full(len(self), -1, dtype=np.int64)
         if len(tracks):
             self._correct(tracks, z[paired], r[paired], tau[paired])
             measurement[tracks] = paired
         self._hits[measurement >= 0] += 1
         self._last_seen[measurement >= 0] = stamp
-        left = np.ones(len(z), dtype=bool)
+        left = may_start.copy()
         left[paired] = False
         unpaired = np.flatnonzero(left)
         measurement = np.concatenate((measurement, unpaired))
         self._start(z[unpaired], r[unpaired], stamp)
         keep = self._survivors(stamp)
         self._x, self._p, self._ids = self._x[keep], self._p[keep], self._ids[keep]
-        self._hits, self._last_seen = self._hits[keep], self._last_seen[keep]
+        self._hits, self._last_seen, self._moving = self._hits[keep], self._last_seen[keep], self._moving[keep]
         return self._report(measurement[keep])
 
     # ------------------------------------------------------------ internals
@@ -168,8 +174,10 @@ class Tracker:
         a, b, c = q * dt**3 / 3, q * dt**2 / 2, q * dt
         p += np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, c, 0.0], [0.0, b, 0.0, c]])
 
-    def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Gated global assignment of measurements to tracks: the paired tracks and their measurements."""
+    def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray, may_start: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Gated global assignment of measurements to tracks: the paired tracks and their measurements.
+        A measurement that may not start a track updates only a confirmed one."""
         none = np.zeros(0, dtype=np.int64)
         if len(self) == 0 or len(z) == 0:
             return none, none
@@ -177,6 +185,7 @@ class Tracker:
         costs = tk.gate_costs if COMPILED else tk.gate_costs_arrays
         m2 = costs(self._x, self._p, z, r, tau, self.config.gate, self.config.max_gate_distance)
         allowed = np.isfinite(m2)
+        allowed[np.ix_(self._hits < self.config.confirm_hits, ~may_start)] = False
         if not allowed.any():
             return none, none
         cost = np.where(allowed, m2, 1e9)
@@ -201,6 +210,7 @@ class Tracker:
         self._next_id += n
         self._hits = np.concatenate((self._hits, np.ones(n, dtype=np.int64)))
         self._last_seen = np.concatenate((self._last_seen, np.full(n, stamp)))
+        self._moving = np.concatenate((self._moving, np.zeros(n, dtype=bool)))
 
     def _survivors(self, stamp: float) -> np.ndarray:
         unseen = stamp - self._last_seen
@@ -229,7 +239,9 @@ class Tracker:
         direction = velocities / np.maximum(speed, 1e-12)[:, None]
         sigma = np.sqrt(np.einsum("ti,tij,tj->t", direction, velocity_cov, direction))
         confirmed = self._hits >= self.config.confirm_hits
-        moving = confirmed & (speed > self.config.min_speed) & (speed > self.config.moving_sigmas * sigma)
+        c = self.config
+        sigmas = np.where(self._moving, c.still_sigmas, c.moving_sigmas)
+        moving = confirmed & (speed > c.min_speed) & (speed > sigmas * sigma)
         self._moving = moving
         return TrackArray(
             stamp=float(self.stamp), ids=self._ids.copy(), positions=self._x[:, :2].copy(),

@@ -95,6 +95,31 @@ def test_legs_are_paired_into_persons():
     assert np.all(np.hypot(*(pairs[:, None, :] - truth[None, :, :]).transpose(2, 0, 1)).min(axis=1) < 0.3)
 
 
+def _far_walker_found(track_beams: int, steps: int = 80) -> float:
+    """Share of scans (after two seconds) in which a walker 4.8-5.6 m from a 360-beam lidar has a moving
+    track within 0.5 m: at that range each leg falls between beams or gives one return."""
+    n = 360
+    angles = -math.pi + 2 * math.pi / n * np.arange(n)
+    layer = TrackLayer(TrackLayerConfig(track_beams=track_beams), angle_min=-math.pi, angle_increment=2 * math.pi / n,
+                       n_points=n, range_min=0.1, range_max=8.0)
+    start, velocity = np.array([[-3.0, 4.8]]), np.array([[1.0, 0.0]])
+    gait, rng, found = Gait(GaitConfig(), start, np.zeros(1)), np.random.default_rng(0), 0
+    for k in range(steps):
+        t = DT * k
+        for sub in range(1, 11):
+            feet = gait.update(DT / 10, start + velocity * (t - DT + sub * DT / 10), velocity, np.zeros(1))
+        ranges = scan(angles, (0.0, 0.0, 0.0), [(x, y, 0.06) for x, y in feet.reshape(-1, 2)], room_walls(9.0, 7.0), 8.0)
+        out = layer.add_scan(t, ranges + rng.normal(0.0, 0.01, n), (0.0, 0.0, 0.0))
+        d = np.hypot(*(out.positions[out.moving] - (start[0] + velocity[0] * t)).T)
+        found += k >= 20 and bool(len(d)) and d.min() < 0.5
+    return found / (steps - 20)
+
+
+def test_legs_of_one_return_keep_a_far_walker_tracked():
+    assert _far_walker_found(track_beams=1) >= 0.95
+    assert _far_walker_found(track_beams=2) <= 0.75  # without them the track is lost between scans of two
+
+
 def test_a_wall_broken_by_dropouts_becomes_static_and_is_not_measured():
     people = tracker()
     counts = []
@@ -113,6 +138,8 @@ def test_bad_input():
         people.add_scan(0.0, np.full(N, np.inf))
     with pytest.raises(ValueError, match="track_layer.leg_width"):
         TrackLayerConfig(leg_width=2.0)
+    with pytest.raises(ValueError, match="track_layer.track_beams"):
+        TrackLayerConfig(min_beams=2, track_beams=3)
 
 
 def test_without_a_pose_nothing_is_left_out_as_static():

@@ -141,3 +141,46 @@ def test_two_tracks_of_one_object_merge_and_two_objects_passing_do_not():
     assert reports[-1].confirmed.sum() == 1  # the other leg keeps starting tentative tracks
     _, reports = run(legs, steps=20, noise=0.02, config=TrackConfig(merge_distance=0.0))
     assert reports[-1].confirmed.sum() == 2
+
+
+def _slowing(config, slow=0.3, steps=60):
+    """A track at 1 m/s that slows to ``slow`` m/s at scan 30 (noiseless): its moving flags from scan 25."""
+    tracker, flags, x = Tracker(config), [], 0.0
+    for k in range(steps):
+        x += (1.0 if k < 30 else slow) * DT
+        flags.append(bool(tracker.update(DT * k, np.array([[x, 0.0]])).moving[0]))
+    return flags[25:]
+
+
+def test_a_moving_track_stays_moving_down_to_still_sigmas_and_a_stopped_one_does_not():
+    # 1 m/s passes 3 sigmas of its speed (~0.23 m/s); 0.3 m/s does not, but passes min_speed
+    kept = _slowing(TrackConfig(moving_sigmas=3.0, still_sigmas=0.0))
+    dropped = _slowing(TrackConfig(moving_sigmas=3.0, still_sigmas=3.0))
+    assert all(kept)
+    assert dropped[:5] == [True] * 5 and not any(dropped[-20:])
+    stopped = _slowing(TrackConfig(moving_sigmas=3.0, still_sigmas=0.0), slow=0.0)
+    assert not any(stopped[-20:])
+
+
+def test_measurements_that_may_not_start_tracks_only_update_confirmed_ones():
+    tracker = Tracker()
+    weak = np.array([False])
+    tracker.update(0.0, np.array([[1.0, 0.0]]), starts=weak)
+    assert len(tracker) == 0  # it starts nothing
+    hits = TrackConfig().confirm_hits
+    tracker.update(0.1, np.array([[1.0, 0.0]]))  # a tentative track ...
+    out = tracker.update(0.2, np.array([[1.0, 0.0]]), starts=weak)
+    assert out.measurement.tolist() == [-1]  # ... is not updated by it
+    for k in range(hits):
+        out = tracker.update(0.3 + 0.1 * k, np.array([[1.0, 0.0]]))
+    assert out.confirmed[0]
+    out = tracker.update(0.9, np.array([[1.0, 0.0], [3.0, 0.0]]), starts=np.array([False, False]))
+    assert out.measurement.tolist() == [0] and len(out) == 1  # the confirmed track takes it; the other is dropped
+    with pytest.raises(ValueError, match="starts must be 1 booleans"):
+        tracker.update(1.0, np.array([[1.0, 0.0]]), starts=np.array([1]))
+    assert tracker.stamp == 0.9
+
+
+def test_still_sigmas_above_moving_sigmas_is_refused():
+    with pytest.raises(ValueError, match="tracks.still_sigmas"):
+        TrackConfig(moving_sigmas=1.0, still_sigmas=1.5)
