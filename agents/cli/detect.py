@@ -822,8 +822,10 @@ class SensorPoses:
       frame, or to ``base_link`` (then composed with the mount).
     - ``odom`` where the tree has none: the sensor's motion from scan matching
       (:class:`detector.scan_matching.ScanOdometry`, LaserScan only, starting
-      at the first scan's base_link pose); without it (``scan_matching``
-      False, or a point cloud) the robot is taken as standing still.
+      at the first scan's base_link pose; where a match fails, the pose
+      predicted from the last matched velocity, counted in the source line);
+      without it (``scan_matching`` False, or a point cloud) the robot is
+      taken as standing still.
     - ``map`` where the tree has none: the ``odom`` pose.
 
     Poses are interpolated at each stamp, never extrapolated: a stamp outside
@@ -909,8 +911,8 @@ class SensorPoses:
                 plan.append((frame, self._tf_with_mount(name, base, mount)))
                 source(frame, f"tf ({name} -> {base}) with the mount {given}")
             elif frame == ODOM and self.scan_matching and isinstance(msg, ScanMessage):
-                plan.append((frame, self._matched))
                 source(frame, f"scan matching of this topic's scans (no {name} in the tf tree)")
+                plan.append((frame, self._matched(tally.frames[frame])))
             elif frame == ODOM:
                 plan.append((frame, _same_as(BASE)))
                 why = "scan matching off" if not self.scan_matching else "no scan matching of point clouds"
@@ -959,26 +961,38 @@ class SensorPoses:
 
         return pose_of
 
-    def _matched(self, msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
-        """The sensor's pose in odom from scan matching, starting at its first scan's base_link pose."""
+    def _matched(self, frame: FrameTally) -> PoseOf:
+        """The sensor's pose in odom from scan matching, starting at its first scan's base_link pose; poses
+        predicted where a match failed are counted in ``frame``'s source."""
         from detector.bag import ScanMessage
         from detector.scan_matching import ScanOdometry
         from detector.segmentation import ScanGeometry
         from detector.transforms import compose
 
-        assert isinstance(msg, ScanMessage)
-        geometry = ScanGeometry(msg.angle_min, msg.angle_increment, msg.ranges.shape[0])
-        if self._odometry is None:
-            if BASE not in poses:
-                return f"no {BASE} pose to start scan matching from"
-            self._odometry, self._odometry_origin = ScanOdometry(geometry), poses[BASE]
-        elif geometry != self._odometry.geometry:
-            return "its beam geometry differs from the first scan's: not scan matched"
-        estimate = self._odometry.update(msg.ranges)
-        if estimate is None:
-            return "scan matching failed (too few points, or a scene leaving a direction free)"
-        assert self._odometry_origin is not None
-        return compose(self._odometry_origin, estimate)
+        matched = frame.source
+
+        def pose_of(msg: SensorMessage, poses: dict[str, Pose2D]) -> Pose2D | str:
+            assert isinstance(msg, ScanMessage)
+            geometry = ScanGeometry(msg.angle_min, msg.angle_increment, msg.ranges.shape[0])
+            if self._odometry is None:
+                if BASE not in poses:
+                    return f"no {BASE} pose to start scan matching from"
+                self._odometry, self._odometry_origin = ScanOdometry(geometry), poses[BASE]
+            elif geometry != self._odometry.geometry:
+                return "its beam geometry differs from the first scan's: not scan matched"
+            odometry = self._odometry
+            estimate = odometry.update(msg.ranges, msg.stamp)
+            assert estimate is not None  # a failed match gives the predicted pose
+            if odometry.predicted:
+                reasons = ", ".join(f"{n} {why}" for why, n in sorted(odometry.failure_reasons.items()))
+                frame.source = (
+                    f"{matched}, of which {odometry.predictions} predicted where the match failed ({reasons}): "
+                    f"the last matched velocity, fading to standing still over {odometry.coast_time:g} s"
+                )
+            assert self._odometry_origin is not None
+            return compose(self._odometry_origin, estimate)
+
+        return pose_of
 
 
 def _optical_setting(projection: Mapping[str, object]) -> bool | None:

@@ -17,6 +17,7 @@ from detector.bag import BagReader, CloudMessage, ScanMessage
 from detector.bag_tf import read_tf
 from detector.transforms import TransformTree
 from tests.agents.test_detect_command import json_lines, rotate, run_detect, summary_numbers, write_scene
+from tests.scenes import room_walls, scan
 from tests.detector.test_bag_tf import (
     MOUNT, TF_RATE, TfScene, laser_in, same_pose, tf_messages, write_tf_recording,
 )
@@ -161,19 +162,25 @@ def test_without_odometry_in_the_tree_scan_matching_estimates_the_motion(
     assert "  odom: standing still: as base_link (no odom in the tf tree; scan matching off); 60 posed" in stdout
 
 
-def test_a_failing_scan_match_leaves_those_scans_without_odom_and_map_and_says_so(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    scene = tmp_path / "round_room"
-    write_scene(scene, cloud=True)  # a round wall: the sensor's turn is free, matches fail
-    # the paper's preset reports objects in the scans without a map pose too (the track layer's coasts)
-    status, stdout, _ = run_detect([str(scene), "--config", "paper"], capsys)
-    assert status == 0
-    odom = re.search(r"^  odom: scan matching of this topic's scans \(no odom in the tf tree\); (\d+) posed, "
-                     r"(\d+) without a pose \(first t = [\d.]+ s: scan matching failed", stdout, re.MULTILINE)
-    assert odom and int(odom[1]) + int(odom[2]) == 30 and int(odom[2]) > 0, stdout
-    assert re.search(rf"^  map: as odom .*; {odom[1]} posed, {odom[2]} without a pose", stdout, re.MULTILINE)
-    assert re.search(r"^  \d+ arrays without a map pose were not fused with the other topics$", stdout, re.MULTILINE)
+def test_where_scan_matching_fails_the_pose_is_predicted_and_the_summary_says_how_many() -> None:
+    """A robot driving at 0.5 m/s in a room, then five scans without a return: their poses carry the
+    velocity on, fading to standing still; the odom line counts them and says why the matches failed."""
+    n = 360
+    angles = -math.pi + 2 * math.pi / n * np.arange(n)
+
+    def message(k: int, ranges: np.ndarray) -> ScanMessage:
+        return ScanMessage("/scan", 100.0 + 0.1 * k, "laser", -math.pi, 2 * math.pi / n, 0.02, 8.0, ranges)
+
+    room = [message(k, scan(angles, (0.05 * k, 0.0, 0.0), [], room_walls(5.0, 3.0), 8.0)) for k in range(10)]
+    blank = [message(k, np.full(n, np.inf)) for k in range(10, 15)]
+    source, tally = SensorPoses(None, None), TopicTally("sensor_msgs/msg/LaserScan")
+    poses = [source.at(m, tally) for m in room + blank]
+    assert [round(p["odom"][0], 3) for p in poses[9:]] == pytest.approx([0.45, 0.5, 0.545, 0.585, 0.62, 0.65], abs=0.003)
+    assert all(p["map"] == p["odom"] for p in poses)
+    assert tally.frames["odom"].line("odom") == (
+        "  odom: scan matching of this topic's scans (no odom in the tf tree), of which 5 predicted where the "
+        "match failed (5 too few pairs): the last matched velocity, fading to standing still over 1 s; 15 posed"
+    )
 
 
 # ------------------------------------------------------------ gaps, ranges and jumps
