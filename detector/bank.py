@@ -13,7 +13,7 @@ import numpy as np
 from detector.confidence import ConfidenceFunction, ConstantConfidence, PaperConfidence
 from detector.compile import COMPILED
 from detector.config import MAX_BANK_SIZE, BankConfig, bank_size_for_rate
-from detector.frames import WORLD_FRAMES, Pose2D, relative_pose, validate_poses
+from detector.frames import TRACK_FRAMES, WORLD_FRAMES, Pose2D, relative_pose, validate_poses
 from detector.objects import MovingObjectArray, TableFrames
 from detector import reporting as rep
 from detector.reporting import FIXED_COLUMNS, FRAME_COLUMNS, at_stamps, followed_runs, report_rows, scored_rows
@@ -160,7 +160,7 @@ class Bank:
         """The track layer (None: Algorithm 1's report); see :mod:`detector.track_layer`."""
         self._confidence_given = confidence is not None
         self._track_frame: str | None | object = _UNSET
-        """The frame the track layer tracks in: its first scan's ``map``, else ``odom``, else the sensor's (None)."""
+        """The frame the track layer tracks in: its first scan's ``odom``, else ``map``, else the sensor's (None)."""
         self._thresholds = (  # report_rows' settings, in its order
             cfg.th_speed_min, cfg.move_beams, _PREFILTER[cfg.position_estimate], cfg.position_estimate == "centre",
             cfg.radius_max, self._step, cfg.shadow_suppression, cfg.th_edge_max, g.sees_360,
@@ -334,7 +334,7 @@ class Bank:
     ) -> MovingObjectArray:
         layer = self.track_layer
         if not self._slots and self._track_frame is _UNSET:
-            self._track_frame = next((f for f in WORLD_FRAMES if f in pose_map), None)
+            self._track_frame = next((f for f in TRACK_FRAMES if f in pose_map), None)
         world = self._track_frame
         spinning = spin if self.config.sweep_compensation else 0.0
         if world is None or world in pose_map:

@@ -11,6 +11,9 @@ from collections.abc import Mapping, Sequence
 Pose2D = tuple[float, float, float]
 WORLD_FRAMES = ("map", "odom")
 """World-fixed frames, in the order in which they decide whether an object moves."""
+TRACK_FRAMES = ("odom", "map")
+"""World-fixed frames in the order the track layer prefers them: ``odom`` is continuous, while ``map``
+jumps each time localization corrects it (REP 105), which would move every static thing at once."""
 POSITION_LIMIT = 1e8
 """Largest ``|x|`` and ``|y|`` of a pose (m): beyond it, differences of positions lose every centimetre."""
 YAW_LIMIT = 1e6

@@ -1,6 +1,6 @@
 """A memory of what does not move: a world-frame grid of returns that builds up over seconds and fades.
 
-Every scan's returns, placed in a world frame (``map``, else ``odom``), add
+Every scan's returns, placed in a world frame (``odom``, else ``map``), add
 to the cells they fall in; a cell's evidence fades with time constant
 ``fade``. A cell hit in most scans for ``static_after`` seconds is static:
 walls, furniture, parked things, and a person who stood still that long

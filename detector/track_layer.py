@@ -10,8 +10,8 @@ One scan at a time, :class:`TrackLayer`
    and over less than half a turn, and those of ``track_beams`` or more as
    *weak* segments, which update confirmed tracks but start none (a far
    leg seen by one beam);
-2. places them in the world frame with the sensor's pose (``map``, else
-   ``odom``);
+2. places them in the world frame with the sensor's pose (``odom``, else
+   ``map``);
 3. leaves out segments whose returns lie mostly in the static memory's
    static cells (walls, furniture, and pieces of them whose visible ends
    come and go), updating that memory with the scan's returns but those

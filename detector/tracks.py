@@ -1,7 +1,7 @@
 """Tracks over scans: a constant-velocity Kalman filter per object, gating, global assignment and track bookkeeping.
 
 :class:`Tracker` takes each scan's measured positions in a world frame
-(``map``, else ``odom``) and keeps one track per object it has seen:
+(``odom``, else ``map``) and keeps one track per object it has seen:
 
 - each track's state is its position and velocity, predicted between scans
   by a constant-velocity model driven by white-noise acceleration;

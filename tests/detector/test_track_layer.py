@@ -242,3 +242,17 @@ def test_the_track_layer_keeps_the_frame_of_its_first_scan_and_coasts_through_sc
     assert len(bank.track_layer.measured) == 0
     later = bank.add_scan(scans[31][0], scans[31][3], poses={"odom": scans[31][2]})
     assert set(later.track_ids.tolist()) & before
+
+
+def test_tracks_in_odom_stay_still_when_localization_corrects_the_map_pose():
+    from detector import Bank, BankConfig
+
+    bank = Bank(BankConfig.lidar(), angle_min=-math.pi, angle_increment=INC, n_points=N, range_min=0.1,
+                range_max=8.0)
+    ghosts = []
+    for k, (t, truth, sensor, ranges) in enumerate(walk(people=np.zeros((0, 2)), velocity=np.zeros((0, 2)),
+                                                        steps=80)):
+        jump = 0.3 * (k // 10 % 2)  # every second, the map pose is corrected by 0.3 m, back and forth
+        out = bank.add_scan(t, ranges, poses={"odom": sensor, "map": (sensor[0] + jump, sensor[1], sensor[2])})
+        ghosts.append(len(out))
+    assert sum(ghosts) == 0
