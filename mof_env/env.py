@@ -203,7 +203,7 @@ class MovingObstaclesEnv(gym.Env):
             schedules["camera"] = _Sensor(c.camera.rate)
         distance = math.dist(layout.robot_pose[:2], layout.goal)
         self._episode = _Episode(
-            layout, world, Odometry(c.odometry, layout.robot_pose), lidar, camera, perception, schedules, distance,
+            layout, world, Odometry(c.odometry, layout.robot_pose, rng), lidar, camera, perception, schedules, distance,
             camera_rng=rng.spawn(1)[0] if camera else None,
         )
         self._episode.path.append(layout.robot_pose[:2])

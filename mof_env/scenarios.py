@@ -7,14 +7,16 @@ method. This module holds the general ones: ``navigation`` (a room or a map
 file with randomly walking obstacles), ``crossing`` (lanes of traffic across
 the robot's way) and ``office`` (walled rooms and a corridor). Their walkers
 are persons on two legs by default (``walkers="discs"``: the 0.7 m circles
-of earlier versions) and their lidar is the realistic one
-(``lidar={"model": "clean"}`` for the clean one). The paper's
+of earlier versions), their lidar is the realistic one
+(``lidar={"model": "clean"}`` for the clean one) and their odometry drifts
+(``OdometryConfig.realistic()``; ``odometry=OdometryConfig()`` for none). The paper's
 evaluation cases are in :mod:`mof_env.paper_cases`, CrowdNav's circle
 crossing in :mod:`mof_env.crowdnav`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -27,13 +29,18 @@ from mof_env.crowd import CrowdSpec
 from mof_env.geometry import Pose
 from mof_env.maps import StaticMap, load_map
 from mof_env.obstacles import ObstacleSpec, Shape
+from mof_env.odometry import OdometryConfig
 from detector.validation import check_choice, check_int, check_number, check_point
 
 Walkers = Literal["persons", "discs"]
 WALKERS = ("persons", "discs")
 """What walks in the general scenarios: persons on legs, or circles."""
-REALISTIC_LIDAR: dict[str, Any] = {"lidar": {"model": "realistic"}}
-"""The environment default of the general scenarios: a lidar that fails as real ones do."""
+REALISTIC_SENSORS: dict[str, Any] = {
+    "lidar": {"model": "realistic"},
+    "odometry": dataclasses.asdict(OdometryConfig.realistic()),
+}
+"""The environment default of the general scenarios: a lidar that fails as real ones do, and odometry
+that drifts as wheel odometry does."""
 
 
 def walker_shape(walkers: Walkers) -> Shape:
@@ -175,7 +182,7 @@ class Navigation:
     """General navigation among moving obstacles."""
 
     params_type = NavigationParams
-    env_defaults: ClassVar[dict[str, Any]] = REALISTIC_LIDAR
+    env_defaults: ClassVar[dict[str, Any]] = REALISTIC_SENSORS
 
     def layout(self, params: NavigationParams, rng: np.random.Generator, robot_radius: float, horizon: float) -> Layout:
         static_map = params.static_map
@@ -227,7 +234,7 @@ class Crossing:
     """Crossing traffic: the robot goes north across lanes of obstacles moving east or west."""
 
     params_type = CrossingParams
-    env_defaults: ClassVar[dict[str, Any]] = REALISTIC_LIDAR
+    env_defaults: ClassVar[dict[str, Any]] = REALISTIC_SENSORS
 
     def layout(self, params: CrossingParams, rng: np.random.Generator, robot_radius: float, horizon: float) -> Layout:
         half_lanes = (params.n_lanes - 1) * params.lane_spacing / 2
@@ -304,7 +311,7 @@ class Office:
     """A walled office: from one room, through the corridor, to another room."""
 
     params_type = OfficeParams
-    env_defaults: ClassVar[dict[str, Any]] = {"time_limit": 60.0, **REALISTIC_LIDAR}
+    env_defaults: ClassVar[dict[str, Any]] = {"time_limit": 60.0, **REALISTIC_SENSORS}
 
     def layout(self, params: OfficeParams, rng: np.random.Generator, robot_radius: float, horizon: float) -> Layout:
         static_map = office_map()
@@ -350,7 +357,7 @@ __all__ = [
     "OFFICE_ROOMS",
     "Office",
     "OfficeParams",
-    "REALISTIC_LIDAR",
+    "REALISTIC_SENSORS",
     "Scenario",
     "WALKERS",
     "Walkers",

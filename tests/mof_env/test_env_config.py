@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import mof_env
+from mof_env.geometry import compose
 from mof_env.config import EnvConfig
 
 
@@ -111,6 +112,25 @@ def test_the_general_scenarios_default_to_the_realistic_lidar_and_the_paper_case
                           ("mof_env/CrowdNavCircle-v0", "clean")):
         assert gym.make(env_id).unwrapped.config.lidar.model == model
     assert gym.make("mof_env/Office-v0", lidar={"model": "clean"}).unwrapped.config.lidar.model == "clean"
+
+
+def test_the_general_scenarios_default_to_drifting_odometry_and_the_comparisons_to_none():
+    from mof_env.odometry import OdometryConfig
+
+    for env_id, odometry in (("mof_env/Office-v0", OdometryConfig.realistic()),
+                             ("mof_env/Crossing-v0", OdometryConfig.realistic()),
+                             ("mof_env/Navigation-v0", OdometryConfig.realistic()),
+                             ("mof_env/PaperToward-v0", OdometryConfig()),
+                             ("mof_env/CrowdNavCircle-v0", OdometryConfig())):
+        assert gym.make(env_id).unwrapped.config.odometry == odometry
+    env = gym.make("mof_env/Crossing-v0", terminate_on_collision=False)
+    _, info = env.reset(seed=3)
+    start = info["robot_pose"]
+    for _ in range(100):
+        _, _, _, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+    odom_in_map = compose(start, info["robot_pose_odom"])
+    assert 1e-3 < math.dist(odom_in_map[:2], info["robot_pose"][:2]) < 0.5  # odom has drifted off the map pose
+    assert gym.make("mof_env/Crossing-v0", odometry=OdometryConfig()).unwrapped.config.odometry == OdometryConfig()
 
 
 def test_scenarios_listed_match_the_registry():

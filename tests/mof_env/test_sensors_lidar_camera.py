@@ -235,3 +235,56 @@ def test_odometry_drift_accumulates_and_follows_the_seed():
     a, b, c = run(1), run(1), run(2)
     assert a == b and a != c
     assert 0.0 < math.hypot(a[0] - 10.0, a[1]) < 2.0
+
+
+def _drive(config, step, seed, distance=10.0, turn=0.0):
+    """Odometry's final pose after driving ``distance`` m straight (turning ``turn`` rad) in steps of ``step`` m."""
+    rng = np.random.default_rng(seed)
+    odom = Odometry(config, (0.0, 0.0, 0.0), rng)
+    n = round(distance / step) if distance else 100
+    for k in range(n):
+        before = (step * k, 0.0, turn * k / n)
+        odom.update(before, (step * (k + 1), 0.0, turn * (k + 1) / n), rng)
+    return odom.pose
+
+
+@pytest.mark.parametrize("field, measure, expected", [
+    ("translation_noise", lambda pose: pose[0] - 10.0, 0.05 * math.sqrt(10.0)),
+    ("yaw_drift", lambda pose: pose[2], 0.05 * math.sqrt(10.0)),
+])
+def test_odometry_random_walks_grow_with_the_root_of_the_distance_whatever_the_step(field, measure, expected):
+    config = OdometryConfig(**{field: 0.05})
+    for step in (0.01, 0.1):
+        errors = [measure(_drive(config, step, seed)) for seed in range(300)]
+        assert abs(np.mean(errors)) < 0.25 * expected
+        assert np.std(errors) == pytest.approx(expected, rel=0.15)
+
+
+def test_odometry_heading_error_grows_with_the_root_of_the_angle_turned():
+    config = OdometryConfig(rotation_noise=0.05)
+    errors = [_drive(config, 1.0, seed, distance=0.0, turn=4.0)[2] - 4.0 for seed in range(300)]
+    assert np.std(errors) == pytest.approx(0.05 * 2.0, rel=0.15)
+
+
+def test_odometry_scale_error_is_drawn_once_per_episode():
+    config = OdometryConfig(scale_error=0.02)
+    scales = []
+    for seed in range(300):
+        rng = np.random.default_rng(seed)
+        odom = Odometry(config, (0.0, 0.0, 0.0), rng)
+        for k in range(100):
+            odom.update((0.1 * k, 0.0, 0.0), (0.1 * (k + 1), 0.0, 0.0), rng)
+        assert odom.pose[0] == pytest.approx(10.0 * odom.scale)
+        scales.append(odom.scale)
+    assert np.std(scales) == pytest.approx(0.02, rel=0.15)
+    with pytest.raises(ValueError, match="random generator"):
+        Odometry(config, (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="odometry.scale_error"):
+        OdometryConfig(scale_error=-0.1)
+
+
+def test_the_realistic_odometry_is_centimetres_and_degrees_off_after_ten_metres():
+    poses = [_drive(OdometryConfig.realistic(), 0.02, seed) for seed in range(100)]
+    position = np.median([math.hypot(x - 10.0, y) for x, y, _ in poses])
+    heading = np.median([abs(yaw) for _, _, yaw in poses])
+    assert 0.03 < position < 0.3 and math.radians(0.5) < heading < math.radians(5.0)
