@@ -14,7 +14,10 @@ import math
 import numpy as np
 
 from detector.compile import njit
-from detector.reporting import circle_centre, circle_radius
+from detector.reporting import (
+    ANGLE_BEGIN, ANGLE_END, BEAM_BEGIN, BEAM_CLOSEST, BEAM_END, CLOSEST_ANGLE, CLOSEST_RANGE, DISTANCE, FIXED_COLUMNS,
+    FRAME_COLUMNS, OLD_X, OLD_Y, RANGE_AT_BEGIN, RANGE_AT_END, WIDTH, WIDTH_OLD, circle_centre, circle_radius,
+)
 
 ROUND = 0.15
 """A segment whose centroid lies this share of its width in front of its chord is round (a half circle: 0.32)."""
@@ -385,6 +388,128 @@ def inverse2(m: np.ndarray) -> np.ndarray:
     return out / (a * d - b * c)[..., None, None]
 
 
-__all__ = ["gate_costs", "gate_costs_arrays", "inverse2", "kalman_update", "kalman_update_arrays", "observation",
-           "pair_legs", "pair_legs_arrays", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
+@njit
+def report_rows(
+    p_world: np.ndarray, v_world: np.ndarray, measurement: np.ndarray, beams: np.ndarray, closest: np.ndarray,
+    width: np.ndarray, ranges: np.ndarray, angle_min: float, increment: float, sees_360: bool,
+    directions: np.ndarray, posed: bool, new_pose: np.ndarray, old_pose: np.ndarray, dt: float,
+    new_rows: np.ndarray, old_rows: np.ndarray,
+) -> np.ndarray:
+    """The rows of :func:`detector.track_report.track_rows` for tracks at ``p_world`` moving at ``v_world``,
+    in one loop; ``posed``: the world frame has the poses ``new_pose`` and ``old_pose`` (x, y, yaw), else
+    the world is the sensor frame; ``new_rows``/``old_rows`` start with the sensor frame's identity row."""
+    k, n, frames = p_world.shape[0], ranges.shape[0], new_rows.shape[0]
+    table = np.zeros((k, FIXED_COLUMNS + FRAME_COLUMNS * frames))
+    cn, sn = math.cos(new_pose[2]), math.sin(new_pose[2])
+    co, so = math.cos(old_pose[2]), math.sin(old_pose[2])
+    for i in range(k):
+        wx, wy = p_world[i, 0], p_world[i, 1]
+        ox, oy = wx - v_world[i, 0] * dt, wy - v_world[i, 1] * dt
+        px, py, vx, vy = wx, wy, v_world[i, 0], v_world[i, 1]
+        if posed:
+            dx, dy = wx - new_pose[0], wy - new_pose[1]
+            px, py = cn * dx + sn * dy, -sn * dx + cn * dy
+            vx, vy = cn * v_world[i, 0] + sn * v_world[i, 1], -sn * v_world[i, 0] + cn * v_world[i, 1]
+            dx, dy = ox - old_pose[0], oy - old_pose[1]
+            ox, oy = co * dx + so * dy, -so * dx + co * dy
+        distance = math.hypot(px, py)
+        m = measurement[i]
+        if m >= 0:
+            first, last, near = beams[m, 0], beams[m, 1], closest[m]
+            at_first, at_last, at_near = ranges[first], ranges[last], ranges[near]
+            cx, cy = at_near * directions[near, 0], at_near * directions[near, 1]
+        else:
+            first = _beam_of(math.atan2(py, px), angle_min, increment, n, sees_360)
+            last = near = first
+            at_first = at_last = at_near = max(distance - 0.5 * width[i], 0.0)
+            shrink = 0.5 * width[i] / max(distance, 1e-9)
+            cx, cy = px - shrink * px, py - shrink * py
+        row = table[i]
+        row[WIDTH] = row[WIDTH_OLD] = width[i]
+        row[DISTANCE] = distance
+        row[BEAM_BEGIN], row[BEAM_END], row[BEAM_CLOSEST] = first, last, near
+        row[OLD_X], row[OLD_Y] = ox, oy
+        row[ANGLE_BEGIN] = angle_min + increment * first
+        row[ANGLE_END] = angle_min + increment * last
+        row[CLOSEST_ANGLE] = angle_min + increment * near
+        row[RANGE_AT_BEGIN], row[RANGE_AT_END], row[CLOSEST_RANGE] = at_first, at_last, at_near
+        for f in range(frames):
+            x, y, c, s = new_rows[f, 0], new_rows[f, 1], new_rows[f, 2], new_rows[f, 3]
+            col = FIXED_COLUMNS + FRAME_COLUMNS * f
+            nx, ny = x + c * px - s * py, y + s * px + c * py
+            row[col], row[col + 1] = nx, ny
+            if dt > 0:
+                xo, yo, c_old, s_old = old_rows[f, 0], old_rows[f, 1], old_rows[f, 2], old_rows[f, 3]
+                row[col + 2] = (nx - (xo + c_old * ox - s_old * oy)) / dt
+                row[col + 3] = (ny - (yo + s_old * ox + c_old * oy)) / dt
+            else:
+                row[col + 2], row[col + 3] = c * vx - s * vy, s * vx + c * vy
+            row[col + 4], row[col + 5] = x + c * cx - s * cy, y + s * cx + c * cy
+    return table
+
+
+@njit
+def _beam_of(bearing: float, angle_min: float, increment: float, n: int, sees_360: bool) -> int:
+    """:meth:`detector.scan_geometry.ScanGeometry.beam_of` of one bearing (the nearest beam in view)."""
+    steps = (bearing - angle_min) / increment
+    if sees_360:
+        return int(np.rint(steps)) % n
+    turn = 2.0 * math.pi / abs(increment)
+    steps -= np.rint((steps - 0.5 * (n - 1)) / turn) * turn
+    return min(max(int(np.rint(steps)), 0), n - 1)
+
+
+@njit
+def measurements(
+    centres: np.ndarray, widths: np.ndarray, ends: np.ndarray, closest: np.ndarray, ranges: np.ndarray,
+    directions: np.ndarray, along: np.ndarray, strong: np.ndarray, legs_paired: bool, leg_width: float,
+    pair_distance: float, person_noise: float, leg_noise: float, object_noise: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The track layer's measurements of a scan's segments in one call: positions, noise, legs, beams, closest,
+    widths and starts of :class:`detector.track_layer.Measurements`, pairs of legs first (see its
+    ``_pair_legs``, the whole-array twin)."""
+    count, n = centres.shape[0], ranges.shape[0]
+    is_leg = np.zeros(count, dtype=np.bool_)
+    if legs_paired:
+        for j in range(count):
+            is_leg[j] = widths[j] <= leg_width
+    first, second = pair_legs(centres, np.nonzero(is_leg)[0], pair_distance)
+    alone = strong.copy()  # a weak segment counts only as one of a pair of legs
+    for p in range(first.shape[0]):
+        alone[first[p]] = alone[second[p]] = False
+    single = np.nonzero(alone)[0]
+    pairs = first.shape[0]
+    k = pairs + single.shape[0]
+    positions, noise = np.empty((k, 2)), np.zeros((k, 2, 2))
+    legs, beams = np.empty(k, dtype=np.int64), np.empty((k, 2), dtype=np.intp)
+    near, width, starts = np.empty(k, dtype=np.intp), np.empty(k), np.empty(k, dtype=np.bool_)
+    for p in range(pairs):
+        a, b = first[p], second[p]
+        if (ends[b, 0] - ends[a, 0]) % n > (ends[a, 0] - ends[b, 0]) % n:  # from the leg met first, the short way
+            a, b = b, a
+        positions[p, 0] = 0.5 * (centres[a, 0] + centres[b, 0])
+        positions[p, 1] = 0.5 * (centres[a, 1] + centres[b, 1])
+        noise[p, 0, 0] = noise[p, 1, 1] = person_noise**2
+        legs[p] = 2
+        beams[p, 0], beams[p, 1] = ends[a, 0], ends[b, 1]
+        near[p] = closest[a] if ranges[closest[a]] <= ranges[closest[b]] else closest[b]
+        u, v = beams[p, 1], beams[p, 0]
+        width[p] = math.hypot(ranges[u] * directions[u, 0] - ranges[v] * directions[v, 0],
+                              ranges[u] * directions[u, 1] - ranges[v] * directions[v, 1])
+        starts[p] = strong[a] or strong[b]
+    for q in range(single.shape[0]):
+        j, p = single[q], pairs + q
+        positions[p, 0], positions[p, 1] = centres[j, 0], centres[j, 1]
+        sigma = leg_noise if is_leg[j] else object_noise
+        for r in range(2):
+            for c in range(2):
+                noise[p, r, c] = along[j, r, c] + (sigma**2 if r == c else 0.0)
+        legs[p] = 1 if is_leg[j] else 0
+        beams[p, 0], beams[p, 1] = ends[j, 0], ends[j, 1]
+        near[p], width[p], starts[p] = closest[j], widths[j], strong[j]
+    return positions, noise, legs, beams, near, width, starts
+
+
+__all__ = ["gate_costs", "gate_costs_arrays", "inverse2", "kalman_update", "kalman_update_arrays", "measurements", "observation",
+           "pair_legs", "pair_legs_arrays", "report_rows", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
            "shapes", "shapes_arrays"]

@@ -200,7 +200,12 @@ class TrackLayer:
         chord = (points[last] - points[first]) @ rotation.T
         along = np.where(hidden, config.occluded_noise, 0.0)
         uncertain = _along(chord, along) + _along(shapes[0] @ rotation.T, depth)  # along the bearing: depth
-        return self._pair_legs(centres, width[keep], ends, beam[closest], r, uncertain, strong)
+        if not COMPILED:
+            return self._pair_legs(centres, width[keep], ends, beam[closest], r, uncertain, strong)
+        return Measurements(*tk.measurements(
+            centres, width[keep], ends, beam[closest], r, self.directions, uncertain, strong, config.pair_legs,
+            config.leg_width, config.pair_distance, config.person_noise, config.leg_noise, config.object_noise,
+        ))
 
     # ------------------------------------------------------------ internals
     def _sensor_motion(self, stamp: float, pose: Pose2D | None) -> np.ndarray | None:
@@ -225,7 +230,8 @@ class TrackLayer:
 
     def _pair_legs(self, centres: np.ndarray, widths: np.ndarray, ends: np.ndarray, closest: np.ndarray,
                    ranges: np.ndarray, along: np.ndarray, strong: np.ndarray) -> Measurements:
-        """Closest pairs of legs first; unpaired legs and other segments pass alone."""
+        """Closest pairs of legs first; unpaired legs and other segments pass alone (the whole-array twin of
+        :func:`detector.track_kernels.measurements`)."""
         config = self.config
         is_leg = widths <= config.leg_width if config.pair_legs else np.zeros(len(widths), dtype=bool)
         legs = np.flatnonzero(is_leg)

@@ -19,6 +19,8 @@ import math
 import numpy as np
 
 from detector import reporting as rep
+from detector import track_kernels as tk
+from detector.compile import COMPILED
 from detector.frames import Pose2D
 from detector.scan_geometry import ScanGeometry
 from detector.track_layer import Measurements
@@ -49,6 +51,25 @@ def track_rows(
     the oldest scan (None: no world frame); ``new_poses``/``old_poses``: (F, 4)
     rows of x, y, cos yaw, sin yaw of the sensor in each posed frame.
     """
+    if not COMPILED:
+        return track_rows_arrays(tracks, keep, measured, widths, ranges, geometry, directions, world, dt,
+                                 new_poses, old_poses)
+    new_pose, old_pose = world
+    new = np.zeros(3) if new_pose is None else np.array(new_pose, dtype=float)
+    old = new if old_pose is None else np.array(old_pose, dtype=float)
+    return tk.report_rows(
+        tracks.positions[keep], tracks.velocities[keep], tracks.measurement[keep], measured.beams, measured.closest,
+        widths[keep], ranges, geometry.angle_min, geometry.angle_increment, geometry.sees_360, directions,
+        new_pose is not None, new, old, dt, np.vstack((_IDENTITY, new_poses)), np.vstack((_IDENTITY, old_poses)),
+    )
+
+
+def track_rows_arrays(
+    tracks: TrackArray, keep: np.ndarray, measured: Measurements, widths: np.ndarray, ranges: np.ndarray,
+    geometry: ScanGeometry, directions: np.ndarray, world: tuple[Pose2D | None, Pose2D | None], dt: float,
+    new_poses: np.ndarray, old_poses: np.ndarray,
+) -> np.ndarray:
+    """:func:`track_rows` with whole-array operations."""
     p_world, v_world = tracks.positions[keep], tracks.velocities[keep]
     k = len(p_world)
     new_pose, old_pose = world

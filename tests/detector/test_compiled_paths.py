@@ -342,3 +342,51 @@ def test_around_a_full_circle_beam_places_turn_over_half_a_gap_past_the_last_bea
     assert place(-math.pi + 10.25 * increment) == pytest.approx(10.25)
     assert place(-math.pi + 359.4 * increment) == pytest.approx(359.0)  # past the last beam, before its half gap
     assert place(-math.pi + 359.6 * increment) == pytest.approx(0.0)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled report needs numba")
+@pytest.mark.parametrize("poses", ["odom", "none"])
+def test_the_compiled_report_rows_match_the_array_version(monkeypatch, poses):
+    from detector import Bank, BankConfig, track_report
+    from detector import bank as bank_module
+    from tests.scenes import driving_scene
+
+    compared = []
+
+    def both(*args):
+        compiled, arrays = track_report.track_rows(*args), track_report.track_rows_arrays(*args)
+        assert compiled.shape == arrays.shape
+        assert np.allclose(compiled, arrays, atol=1e-9, rtol=0.0)
+        compared.append(len(compiled))
+        return compiled
+
+    monkeypatch.setattr(bank_module, "track_rows", both)
+    n = 360
+    bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-0.75 * math.pi, angle_increment=1.5 * math.pi / n,
+                n_points=n, range_max=8.0)
+    angles = -0.75 * math.pi + 1.5 * math.pi / n * np.arange(n)
+    for t, r, pose, *_ in driving_scene(angles, yaw_rate=0.5, scans=60):
+        bank.add_scan(t, r, poses={"base_link": (0.0, 0.0, 0.0), "odom": pose, "map": pose} if poses == "odom" else None)
+    assert sum(compared) > 20
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled measurements need numba")
+def test_the_compiled_measurements_match_the_array_version(monkeypatch):
+    from detector import track_kernels
+    from tests.detector.test_track_layer import tracker, walk
+
+    layer, compiled_measurements, compared = tracker(), track_kernels.measurements, []
+
+    def both(centres, widths, ends, closest, ranges, directions, along, strong, *settings):
+        compiled = compiled_measurements(centres, widths, ends, closest, ranges, directions, along, strong, *settings)
+        arrays = layer._pair_legs(centres, widths, ends, closest, ranges, along, strong)
+        for name, value in zip(("positions", "noise", "legs", "beams", "closest", "widths", "starts"), compiled):
+            expected = getattr(arrays, name)
+            assert value.shape == expected.shape and np.allclose(value, expected, atol=1e-12), name
+        compared.append((arrays.legs == 2).sum())
+        return compiled
+
+    monkeypatch.setattr(track_kernels, "measurements", both)
+    for t, truth, sensor, ranges in walk(steps=40, drop=0.3):
+        layer.add_scan(t, ranges, sensor)
+    assert len(compared) == 40 and sum(compared) > 20  # pairs of legs among them
