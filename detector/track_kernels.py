@@ -510,6 +510,100 @@ def measurements(
     return positions, noise, legs, beams, near, width, starts
 
 
+@njit
+def predict(x: np.ndarray, p: np.ndarray, dt: float, q: float) -> None:
+    """x <- F x, P <- F P F^T + Q in place, for F = [[I, dt I], [0, I]] and white-noise acceleration ``q``."""
+    a, b, c = q * dt**3 / 3, q * dt**2 / 2, q * dt
+    for t in range(x.shape[0]):
+        x[t, 0] += dt * x[t, 2]
+        x[t, 1] += dt * x[t, 3]
+        m = p[t]
+        for j in range(4):
+            m[0, j] += dt * m[2, j]
+            m[1, j] += dt * m[3, j]
+        for i in range(4):
+            m[i, 0] += dt * m[i, 2]
+            m[i, 1] += dt * m[i, 3]
+        m[0, 0] += a
+        m[1, 1] += a
+        m[0, 2] += b
+        m[2, 0] += b
+        m[1, 3] += b
+        m[3, 1] += b
+        m[2, 2] += c
+        m[3, 3] += c
+
+
+def predict_arrays(x: np.ndarray, p: np.ndarray, dt: float, q: float) -> None:
+    """:func:`predict` with whole-array operations."""
+    x[:, :2] += dt * x[:, 2:]
+    p[:, :2, :] += dt * p[:, 2:, :]  # F P
+    p[:, :, :2] += dt * p[:, :, 2:]  # (F P) F^T
+    a, b, c = q * dt**3 / 3, q * dt**2 / 2, q * dt
+    p += np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, c, 0.0], [0.0, b, 0.0, c]])
+
+
+@njit
+def survivors(x: np.ndarray, hits: np.ndarray, ids: np.ndarray, unseen: np.ndarray, confirm_hits: int,
+              max_coast: float, tentative_coast: float, merge_distance: float, merge_speed: float) -> np.ndarray:
+    """Tracks seen recently enough (``max_coast``, ``tentative_coast`` before confirmation) and not within
+    ``merge_distance`` of a living track with more updates (the older on a tie) moving alike (velocities
+    within ``merge_speed``)."""
+    count = x.shape[0]
+    alive = np.empty(count, dtype=np.bool_)
+    for t in range(count):
+        alive[t] = unseen[t] <= (max_coast if hits[t] >= confirm_hits else tentative_coast)
+    keep = alive.copy()
+    if merge_distance <= 0:
+        return keep
+    for t in range(count):
+        if not alive[t]:
+            continue
+        for u in range(count):
+            stronger = hits[u] > hits[t] or (hits[u] == hits[t] and ids[u] < ids[t])
+            if u != t and alive[u] and stronger and math.hypot(x[t, 0] - x[u, 0], x[t, 1] - x[u, 1]) < merge_distance \
+                    and math.hypot(x[t, 2] - x[u, 2], x[t, 3] - x[u, 3]) < merge_speed:
+                keep[t] = False
+                break
+    return keep
+
+
+def survivors_arrays(x: np.ndarray, hits: np.ndarray, ids: np.ndarray, unseen: np.ndarray, confirm_hits: int,
+                     max_coast: float, tentative_coast: float, merge_distance: float, merge_speed: float
+                     ) -> np.ndarray:
+    """:func:`survivors` with whole-array operations."""
+    alive = unseen <= np.where(hits >= confirm_hits, max_coast, tentative_coast)
+    if merge_distance <= 0 or len(x) < 2:
+        return alive
+    difference = x[:, None, :] - x[None, :, :]
+    d = np.hypot(difference[..., 0], difference[..., 1])
+    alike = np.hypot(difference[..., 2], difference[..., 3]) < merge_speed
+    stronger = (hits[None, :] > hits[:, None]) | ((hits[None, :] == hits[:, None]) & (ids[None, :] < ids[:, None]))
+    return alive & ~((d < merge_distance) & alike & stronger & alive[None, :]).any(axis=1)
+
+
+@njit
+def speeds(x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each track's speed and the standard deviation of its speed along its velocity."""
+    count = x.shape[0]
+    speed, sigma = np.empty(count), np.empty(count)
+    for t in range(count):
+        vx, vy = x[t, 2], x[t, 3]
+        speed[t] = math.hypot(vx, vy)
+        scale = max(speed[t], 1e-12)
+        ux, uy = vx / scale, vy / scale
+        sigma[t] = math.sqrt(ux * (p[t, 2, 2] * ux + p[t, 2, 3] * uy) + uy * (p[t, 3, 2] * ux + p[t, 3, 3] * uy))
+    return speed, sigma
+
+
+def speeds_arrays(x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`speeds` with whole-array operations."""
+    velocities = x[:, 2:]
+    speed = np.hypot(velocities[:, 0], velocities[:, 1])
+    direction = velocities / np.maximum(speed, 1e-12)[:, None]
+    return speed, np.sqrt(np.einsum("ti,tij,tj->t", direction, p[:, 2:, 2:], direction))
+
+
 __all__ = ["gate_costs", "gate_costs_arrays", "inverse2", "kalman_update", "kalman_update_arrays", "measurements", "observation",
-           "pair_legs", "pair_legs_arrays", "report_rows", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
-           "shapes", "shapes_arrays"]
+           "pair_legs", "pair_legs_arrays", "predict", "predict_arrays", "report_rows", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
+           "shapes", "shapes_arrays", "speeds", "speeds_arrays", "survivors", "survivors_arrays"]

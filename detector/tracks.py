@@ -166,13 +166,7 @@ class Tracker:
 
     def _predict(self, dt: float) -> None:
         """x <- F x, P <- F P F^T + Q for F = [[I, dt I], [0, I]] and white-noise acceleration Q."""
-        self._x[:, :2] += dt * self._x[:, 2:]
-        p = self._p
-        p[:, :2, :] += dt * p[:, 2:, :]  # F P
-        p[:, :, :2] += dt * p[:, :, 2:]  # (F P) F^T
-        q = self.config.acceleration_noise
-        a, b, c = q * dt**3 / 3, q * dt**2 / 2, q * dt
-        p += np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, c, 0.0], [0.0, b, 0.0, c]])
+        (tk.predict if COMPILED else tk.predict_arrays)(self._x, self._p, dt, self.config.acceleration_noise)
 
     def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray, may_start: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
@@ -213,31 +207,18 @@ class Tracker:
         self._moving = np.concatenate((self._moving, np.zeros(n, dtype=bool)))
 
     def _survivors(self, stamp: float) -> np.ndarray:
-        unseen = stamp - self._last_seen
-        confirmed = self._hits >= self.config.confirm_hits
-        alive = unseen <= np.where(confirmed, self.config.max_coast, self.config.tentative_coast)
-        return alive & ~self._duplicates(alive)
-
-    def _duplicates(self, alive: np.ndarray) -> np.ndarray:
-        """Tracks within ``merge_distance`` of a living track with more updates (the older on a tie) moving
-        alike (velocities within ``merge_speed``)."""
-        limit = self.config.merge_distance
-        if limit <= 0 or len(self) < 2:
-            return np.zeros(len(self), dtype=bool)
-        difference = self._x[:, None, :] - self._x[None, :, :]
-        d = np.hypot(difference[..., 0], difference[..., 1])
-        alike = np.hypot(difference[..., 2], difference[..., 3]) < self.config.merge_speed
-        stronger = (self._hits[None, :] > self._hits[:, None]) | (
-            (self._hits[None, :] == self._hits[:, None]) & (self._ids[None, :] < self._ids[:, None]))
-        return ((d < limit) & alike & stronger & alive[None, :]).any(axis=1)
+        """Tracks seen recently enough, and not a weaker duplicate of another: within ``merge_distance`` of
+        a living track with more updates (the older on a tie) moving alike (velocities within ``merge_speed``)."""
+        c = self.config
+        return (tk.survivors if COMPILED else tk.survivors_arrays)(
+            self._x, self._hits, self._ids, stamp - self._last_seen, c.confirm_hits, c.max_coast, c.tentative_coast,
+            c.merge_distance, c.merge_speed,
+        )
 
     def _report(self, measurement: np.ndarray) -> TrackArray:
         velocity_cov = self._p[:, 2:, 2:]
         velocities = self._x[:, 2:]
-        speed = np.hypot(velocities[:, 0], velocities[:, 1])
-        # the speed's variance along the velocity's direction
-        direction = velocities / np.maximum(speed, 1e-12)[:, None]
-        sigma = np.sqrt(np.einsum("ti,tij,tj->t", direction, velocity_cov, direction))
+        speed, sigma = (tk.speeds if COMPILED else tk.speeds_arrays)(self._x, self._p)
         confirmed = self._hits >= self.config.confirm_hits
         c = self.config
         sigmas = np.where(self._moving, c.still_sigmas, c.moving_sigmas)

@@ -390,3 +390,24 @@ def test_the_compiled_measurements_match_the_array_version(monkeypatch):
     for t, truth, sensor, ranges in walk(steps=40, drop=0.3):
         layer.add_scan(t, ranges, sensor)
     assert len(compared) == 40 and sum(compared) > 20  # pairs of legs among them
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 12))
+def test_the_tracks_bookkeeping_loops_match_their_array_versions(seed, count):
+    from detector import track_kernels as tk
+
+    rng = np.random.default_rng(seed)
+    x = np.column_stack((rng.uniform(-2, 2, (count, 2)), rng.normal(0, 1, (count, 2))))
+    root = rng.normal(0, 0.3, (count, 4, 4))
+    p = root @ root.transpose(0, 2, 1) + 0.01 * np.eye(4)
+    xa, pa, xb, pb = x.copy(), p.copy(), x.copy(), p.copy()
+    tk.predict(xa, pa, 0.1, 0.35)
+    tk.predict_arrays(xb, pb, 0.1, 0.35)
+    assert np.allclose(xa, xb) and np.allclose(pa, pb)
+    for a, b in zip(tk.speeds(x, p), tk.speeds_arrays(x, p)):
+        assert np.allclose(a, b)
+    hits, ids = rng.integers(1, 8, count), rng.permutation(count).astype(np.int64)
+    unseen = rng.uniform(0, 0.5, count)
+    args = (x, hits, ids, unseen, 5, 0.4, 0.15, 1.5, 1.5)
+    assert np.array_equal(tk.survivors(*args), tk.survivors_arrays(*args))
