@@ -1,11 +1,15 @@
 """The sensor's own motion from its scans, for recordings without odometry: point-to-line ICP.
 
 :func:`match_scans` aligns one scan's points with the lines through a
-reference scan's neighbouring points (PL-ICP, Censi 2008), associating each
-point with the reference beams around its bearing, so no search tree is
+reference scan's neighbouring points (PL-ICP, Censi 2008), and with its posts
+(small objects standing out in front, matched point to point), associating
+each point with the reference beams around its bearing, so no search tree is
 needed; residuals are weighted by Huber's function, so that moving people
-and clutter pull little. :class:`ScanOdometry` chains the matches of
-scans with key scans into the sensor's pose in an ``odom``-like frame.
+and clutter pull little. An optional Gaussian prior on the pose fills in
+what the scene leaves free. :class:`ScanOdometry` chains the matches of
+scans with a local map of key scans into the sensor's pose in an
+``odom``-like frame, predicting at constant velocity, which is also the
+prior, and leaving out objects that move along with the sensor.
 """
 
 from __future__ import annotations
@@ -196,14 +200,15 @@ def _prior_distance(offset: np.ndarray, prior: np.ndarray) -> float:
 class ScanOdometry:
     """The sensor's pose in its own odometry frame (its first scan at the origin), from scan matches.
 
-    Each scan is matched with the last key scan, starting from the
+    Each scan is matched with a local map, the lines and posts of the last
+    ``map_keys`` key scans in the frame of the last, starting from the
     constant-velocity prediction, which is also the match's Gaussian prior
     (``motion_sigma``: its standard deviations per scan, m, m, rad; all inf:
     no prior), so that a direction the scene leaves free (a corridor, a few
     posts) takes the predicted motion, and a match far from the prediction
     is refused. A scan becomes the key once the sensor has moved
-    ``key_distance`` (m) or turned ``key_angle`` (rad) from the key, so that a
-    sensor standing still does not drift from match to match. Small objects
+    ``key_distance`` (m) or turned ``key_angle`` (rad) from the last key, so
+    that a sensor standing still does not drift from match to match. Small objects
     moving along with the sensor (a person it follows), which would hold the
     estimate back, are left out (``co_moving_distance``, ``co_moving_width``;
     ``co_moving`` counts the returns left out).
@@ -222,7 +227,7 @@ class ScanOdometry:
         self, geometry: ScanGeometry, config: MatchConfig = MatchConfig(), key_distance: float = 0.1,
         key_angle: float = math.radians(5.0), *, motion_sigma: tuple[float, float, float] = (0.05, 0.05, 0.05),
         predict: bool = True, coast_time: float = 1.0, scan_period: float = 0.1, co_moving_distance: float = 0.3,
-        co_moving_width: float = 1.0,
+        co_moving_width: float = 1.0, map_keys: int = 3,
     ) -> None:
         check_number("key_distance", key_distance, 0.0, 100.0)
         check_number("key_angle", key_angle, 0.0, math.pi)
@@ -231,6 +236,7 @@ class ScanOdometry:
         check_number("scan_period", scan_period, 0.0, 3600.0, low_open=True)
         check_number("co_moving_distance", co_moving_distance, 0.0, math.inf, low_open=True, allow_inf=True)
         check_number("co_moving_width", co_moving_width, 0.0, 100.0, low_open=True)
+        check_int("map_keys", map_keys, 1, 20)
         self.geometry = geometry
         self.config = config
         self.key_distance, self.key_angle = float(key_distance), float(key_angle)
@@ -239,6 +245,7 @@ class ScanOdometry:
         self.motion_sigma = tuple(float(v) for v in motion_sigma)
         self.predict, self.coast_time, self.scan_period = predict, float(coast_time), float(scan_period)
         self.co_moving_distance, self.co_moving_width = float(co_moving_distance), float(co_moving_width)
+        self.map_keys = map_keys
         self.co_moving = 0
         self._history: deque[tuple[Pose2D, np.ndarray]] = deque(maxlen=HISTORY)
         self.pose: Pose2D = (0.0, 0.0, 0.0)
@@ -248,6 +255,7 @@ class ScanOdometry:
         self.predictions = 0
         self.predicted = False
         self._key: _Reference | None = None
+        self._keys: deque[tuple[Pose2D, np.ndarray, np.ndarray]] = deque(maxlen=map_keys)
         self._key_pose: Pose2D = (0.0, 0.0, 0.0)
         self._velocity: Pose2D = (0.0, 0.0, 0.0)
         """Motion per second in the sensor's frame at the last pose."""
@@ -329,7 +337,20 @@ class ScanOdometry:
         return max(0.0, 1.0 - (now - self._matched_stamp) / self.coast_time)
 
     def _new_key(self, ranges: np.ndarray) -> None:
-        self._key, self._key_pose = _Reference.of(ranges, self.geometry, self.config), self.pose
+        """Make ``ranges`` the key scan at the current pose; the reference is it and the ``map_keys`` - 1 keys
+        before it (their lines and posts), in its frame."""
+        self._keys.append((self.pose, *_landmarks(ranges, self.geometry, self.config)))
+        home = invert(self.pose)
+        points, normals = [], []
+        for pose, key_points, key_normals in self._keys:
+            x, y, yaw = compose(home, pose)
+            turn = np.array([[math.cos(yaw), math.sin(yaw)], [-math.sin(yaw), math.cos(yaw)]])
+            points.append(key_points @ turn + (x, y))
+            normals.append(key_normals @ turn)
+        self._key = _Reference.filed(
+            self.geometry, np.concatenate(points), np.concatenate(normals), self.config.window, len(self._keys),
+        )
+        self._key_pose = self.pose
 
 
 def _distance(a: Pose2D, b: Pose2D) -> float:
@@ -468,36 +489,57 @@ def _lines(points: np.ndarray, gap: float, half: int = 2) -> tuple[np.ndarray, n
 
 @dataclass(frozen=True)
 class _Reference:
-    """A reference scan ready for matching: its points, line normals, and the points padded for association.
+    """Reference points ready for matching: each with its line's normal (NaN: a post), filed by bearing.
 
-    ``xs`` and ``ys`` hold each beam's point (none where a beam has neither
-    a line nor a post) and, for a view short of a full turn, ``2 window + 1`` beams of no
-    point on either side, so that every candidate beam of a bearing (clipped
-    to one beam beyond the window past either end) indexes them unchecked.
+    ``table`` holds, for each beam of the geometry, the indices of up to
+    ``layers`` points in its direction (nearest first; -1: none), and, for a
+    view short of a full turn, ``2 window + 1`` beams of none on either side,
+    so that every candidate beam of a bearing (clipped to one beam beyond the
+    window past either end) indexes it unchecked; ``xs`` and ``ys`` hold
+    those points' coordinates (inf: none).
     """
 
     geometry: ScanGeometry
     points: np.ndarray
     normals: np.ndarray
+    table: np.ndarray
     xs: np.ndarray
     ys: np.ndarray
     pad: int
 
     @classmethod
     def of(cls, ranges: np.ndarray, geometry: ScanGeometry, config: MatchConfig) -> _Reference:
-        points, normals = _lines(_points(geometry, ranges), config.neighbour_gap)
-        valid = np.isfinite(normals[:, 0]) | _posts(ranges, points, config.neighbour_gap, geometry.sees_360)
-        pad = 0 if geometry.sees_360 else 2 * config.window + 1
-        far = np.full(pad, np.inf)
-        xs = np.concatenate((far, np.where(valid, points[:, 0], np.inf), far))
-        ys = np.concatenate((far, np.where(valid, points[:, 1], np.inf), far))
-        return cls(geometry, points, normals, xs, ys, pad)
+        """One scan's lines and posts."""
+        return cls.filed(geometry, *_landmarks(ranges, geometry, config), config.window, 1)
+
+    @classmethod
+    def filed(
+        cls, geometry: ScanGeometry, points: np.ndarray, normals: np.ndarray, window: int, layers: int,
+    ) -> _Reference:
+        """``points`` (m, 2) with their ``normals``, in the frame of the sensor of ``geometry``, filed by bearing."""
+        n = geometry.n_points
+        index = np.rint((np.arctan2(points[:, 1], points[:, 0]) - geometry.angle_min) / geometry.angle_increment)
+        index = index.astype(np.int64)
+        if geometry.sees_360:
+            index %= n
+        inside = (index >= 0) & (index < n)
+        points, normals, index = points[inside], normals[inside], index[inside]
+        order = np.lexsort((np.hypot(points[:, 0], points[:, 1]), index))
+        filed = index[order]
+        rank = np.arange(len(filed)) - np.searchsorted(filed, filed)
+        kept = rank < layers
+        pad = 0 if geometry.sees_360 else 2 * window + 1
+        table = np.full((n + 2 * pad, layers), -1, dtype=np.int64)
+        table[filed[kept] + pad, rank[kept]] = order[kept]
+        present = table >= 0
+        xs = np.where(present, points[table, 0], np.inf) if len(points) else np.full(table.shape, np.inf)
+        ys = np.where(present, points[table, 1], np.inf) if len(points) else np.full(table.shape, np.inf)
+        return cls(geometry, points, normals, table, xs, ys, pad)
 
     def rows(self, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The residual rows of pairs with the reference beams ``chosen``: each row's pair, and its direction.
+        """The residual rows of pairs with the reference points ``chosen``: each row's pair, and its direction.
 
-        A beam with a line gives one row along its normal; a beam without
-        (an isolated point: a post, a trunk, a cluster's end) two, along x and y.
+        A point on a line gives one row along its normal; a post two, along x and y.
         """
         normals = self.normals[chosen]
         line = np.isfinite(normals[:, 0])
@@ -509,28 +551,34 @@ class _Reference:
         return rows, np.concatenate((normals[line], axes))
 
     def associate(self, moved: np.ndarray, window: int, gate: float) -> tuple[np.ndarray, np.ndarray]:
-        """For each moved point, the nearest reference beam with a line or a post among those around its bearing
-        (its index), and whether it lies within ``gate``."""
+        """For each moved point, the nearest reference point filed among the beams around its bearing (its
+        index), and whether it lies within ``gate``."""
         geometry, n = self.geometry, self.geometry.n_points
         bearing = np.arctan2(moved[:, 1], moved[:, 0])
         index = np.rint((bearing - geometry.angle_min) / geometry.angle_increment).astype(np.int64)
         offsets = np.arange(-window, window + 1)
         if self.pad:
             # a bearing beyond the view by more than the window sees only padding
-            candidates = np.minimum(np.maximum(index, -window - 1), n + window)[:, None] + offsets
-            slots = candidates + self.pad
+            slots = np.minimum(np.maximum(index, -window - 1), n + window)[:, None] + offsets + self.pad
         else:
-            candidates = (index[:, None] + offsets) % n
-            slots = candidates
-        dx = self.xs[slots] - moved[:, 0, None]
-        dy = self.ys[slots] - moved[:, 1, None]
+            slots = (index[:, None] + offsets) % n
+        count, width = len(moved), slots.shape[1] * self.table.shape[1]
+        dx = self.xs[slots].reshape(count, width) - moved[:, 0, None]
+        dy = self.ys[slots].reshape(count, width) - moved[:, 1, None]
         with np.errstate(invalid="ignore"):  # inf - inf where a moved point is itself far out
             squared = dx * dx + dy * dy
         best = np.argmin(np.where(np.isnan(squared), np.inf, squared), axis=1)
-        rows = np.arange(len(moved))
+        rows = np.arange(count)
         keep = squared[rows, best] <= gate * gate
-        chosen = candidates[rows, best]
-        return np.minimum(np.maximum(chosen, 0), n - 1), keep
+        chosen = self.table[slots].reshape(count, width)[rows, best]
+        return np.maximum(chosen, 0), keep
+
+
+def _landmarks(ranges: np.ndarray, geometry: ScanGeometry, config: MatchConfig) -> tuple[np.ndarray, np.ndarray]:
+    """A scan's points on lines and its posts (sensor frame), and their normals (NaN for a post)."""
+    points, normals = _lines(_points(geometry, ranges), config.neighbour_gap)
+    valid = np.isfinite(normals[:, 0]) | _posts(ranges, points, config.neighbour_gap, geometry.sees_360)
+    return points[valid], normals[valid]
 
 
 __all__ = [

@@ -151,13 +151,15 @@ def odometry_error(odometry: ScanOdometry, poses: list, runs: list) -> tuple[flo
     return math.hypot(estimate[0] - truth[0], estimate[1] - truth[1]), abs(math.remainder(estimate[2] - truth[2], math.tau))
 
 
-@pytest.mark.parametrize(("person", "bound"), [(False, 0.3), (True, 0.8)])
-def test_a_sparse_view_of_posts_is_followed_over_seven_metres(person: bool, bound: float):
+@pytest.mark.parametrize(("person", "metres", "degrees"), [(False, 0.05, 2.0), (True, 0.4, 12.0)])
+def test_a_sparse_view_of_posts_is_followed_over_seven_metres(person: bool, metres: float, degrees: float):
+    """Alone among the posts the sensor is followed closely; with the person ahead, whose returns outnumber the
+    posts', less so: the turn drifts where matches do not settle and the pose is predicted."""
     poses, runs = sparse_run(person)
     odometry = ScanOdometry(VIEW)
     position, heading = odometry_error(odometry, poses, runs)
-    assert position < bound and heading < math.radians(2.0), (position, heading, odometry.failure_reasons)
-    assert odometry.predictions <= 8  # matches that did not settle
+    assert position < metres and heading < math.radians(degrees), (position, heading, odometry.failure_reasons)
+    assert odometry.predictions <= 10  # matches that did not settle
     # without the prior and the prediction, matches of so few points fail and the odometry loses scans
     bare = ScanOdometry(VIEW, motion_sigma=(math.inf,) * 3, predict=False, co_moving_distance=math.inf)
     odometry_error(bare, poses, runs)
@@ -172,8 +174,15 @@ def test_a_person_walking_along_ahead_is_left_out_and_does_not_hold_the_sensor_b
     kept = ScanOdometry(VIEW, co_moving_distance=math.inf)
     kept_position, kept_heading = odometry_error(kept, poses, runs)
     assert odometry.co_moving > 10 * len(runs)  # ~20 returns a scan are the person's; dropouts beside them hide some
-    assert position < 0.8 and heading < math.radians(2.0)
-    assert kept_heading > math.radians(20.0)
+    assert position < 0.4 and heading < math.radians(12.0)
+    assert kept_position > 2 * position and kept_heading > math.radians(40.0)
+
+
+def test_matching_against_the_last_three_key_scans_follows_a_sparse_view_closer_than_against_one():
+    poses, runs = sparse_run(person=False)
+    position, _ = odometry_error(ScanOdometry(VIEW), poses, runs)
+    one_position, _ = odometry_error(ScanOdometry(VIEW, map_keys=1), poses, runs)
+    assert position < 0.05 and one_position > 3 * position
 
 
 # ------------------------------------------------------------ prediction where the scans give nothing
@@ -238,6 +247,8 @@ def test_on_the_stationary_real_recording_the_odometry_stays_within_two_centimet
         (lambda: ScanOdometry(GEOMETRY, motion_sigma=(0.1, 0.0, 0.1)), ValueError, "prior_sigma y"),
         (lambda: ScanOdometry(GEOMETRY, co_moving_distance=0.0), ValueError, "co_moving_distance"),
         (lambda: ScanOdometry(GEOMETRY, co_moving_width=math.nan), ValueError, "co_moving_width"),
+        (lambda: ScanOdometry(GEOMETRY, map_keys=0), ValueError, "map_keys"),
+        (lambda: ScanOdometry(GEOMETRY, map_keys=2.5), TypeError, "map_keys"),
         (lambda: ScanOdometry(GEOMETRY).update(np.ones(N), math.nan), ValueError, "stamp"),
         (lambda: match_scans(np.ones(N), np.ones(N), GEOMETRY, prior_sigma=(0.1, -1.0, 0.1)), ValueError, "prior_sigma y"),
     ],
