@@ -144,7 +144,8 @@ class TrackLayerConfig:
     report: Report = "moving"
     """What the bank reports: ``moving``, the tracks that move faster than their uncertainty (confidence:
     the probability that they move faster than ``tracks.min_speed``); ``people``, every confirmed track
-    once seen as a pair of legs, moving or not (confidence 1), as people trackers report them."""
+    once seen as a pair of legs, moving or not (confidence 1), as people trackers report them; the static
+    memory is kept clear where such a track is (``moving_guard``), so a person standing still stays one."""
     tracks: TrackConfig = field(default_factory=TrackConfig)
     static: StaticMemoryConfig | None = field(default_factory=StaticMemoryConfig)
     """The static memory (``None``: off)."""

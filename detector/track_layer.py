@@ -95,8 +95,10 @@ class TrackLayer:
         self.tracker = Tracker(config.tracks)
         self.memory = StaticMemory(config.static) if config.static is not None else None
         self._last_pose: tuple[float | None, Pose2D | None] = (None, None)
-        self._widths: dict[int, float] = {}
-        self._persons: set[int] = set()
+        self._ids = np.zeros(0, dtype=np.int64)
+        self._width = np.zeros(0)
+        self._person = np.zeros(0, dtype=bool)
+        self._confirmed = np.zeros(0, dtype=bool)
         self.measured: Measurements | None = None
         """The newest scan's measurements (what :attr:`TrackArray.measurement` indexes)."""
 
@@ -133,24 +135,32 @@ class TrackLayer:
     def reported(self, tracks: TrackArray) -> tuple[np.ndarray, np.ndarray]:
         """Which of the newest ``tracks`` the bank reports (``report``), and their confidences."""
         if self.config.report == "people":
-            person = np.array([i in self._persons for i in tracks.ids.tolist()], dtype=bool)
-            return tracks.confirmed & person, np.ones(len(tracks))
+            return tracks.confirmed & self._person[self._rows(tracks)], np.ones(len(tracks))
         return tracks.moving, moving_confidence(tracks, self.config.tracks.min_speed)
 
     def widths(self, tracks: TrackArray) -> np.ndarray:
         """Each track's width when last measured (m)."""
-        return np.array([self._widths[i] for i in tracks.ids.tolist()])
+        return self._width[self._rows(tracks)]
+
+    def _rows(self, tracks: TrackArray) -> np.ndarray:
+        """Where each of ``tracks`` (of the newest scan) is in the remembered columns."""
+        if not np.isin(tracks.ids, self._ids).all():
+            raise ValueError("tracks must be the track layer's newest")
+        return np.searchsorted(self._ids, tracks.ids)
 
     def _remember(self, tracks: TrackArray) -> None:
-        """Keep each living track's last measured width, and which tracks were ever a pair of legs."""
-        alive = set(tracks.ids.tolist())
-        self._widths = {i: w for i, w in self._widths.items() if i in alive}
-        self._persons &= alive
+        """Keep each living track's last measured width, whether it was ever a pair of legs and whether it is
+        confirmed, in columns by id (the tracker keeps its tracks in the order of their ids)."""
+        ids = tracks.ids
+        known = np.isin(ids, self._ids)
+        rows = np.searchsorted(self._ids, ids[known])
+        width, person = np.zeros(len(ids)), np.zeros(len(ids), dtype=bool)
+        width[known], person[known] = self._width[rows], self._person[rows]
         seen = tracks.measurement >= 0
-        for i, k in zip(tracks.ids[seen].tolist(), tracks.measurement[seen].tolist()):
-            self._widths[i] = float(self.measured.widths[k])
-            if self.measured.legs[k] == 2:
-                self._persons.add(i)
+        k = tracks.measurement[seen]
+        width[seen] = self.measured.widths[k]
+        person[seen] |= self.measured.legs[k] == 2
+        self._ids, self._width, self._person, self._confirmed = ids.copy(), width, person, tracks.confirmed.copy()
 
     def measure(self, stamp: float, ranges: np.ndarray, pose: Pose2D | None = None,
                 time_increment: float = 0.0) -> Measurements:
@@ -221,8 +231,9 @@ class TrackLayer:
 
     def _guarded(self, stamp: float, centroids: np.ndarray) -> np.ndarray:
         """Whether each segment's centroid (world frame) lies within ``moving_guard`` of where a moving
-        track is predicted at ``stamp``."""
-        ahead = self.tracker.moving_at(stamp)
+        track (or, with the ``people`` report, a confirmed person's) is predicted at ``stamp``."""
+        people = self._person & self._confirmed if self.config.report == "people" else None
+        ahead = self.tracker.moving_at(stamp, people)
         if not len(ahead) or not len(centroids) or self.config.moving_guard <= 0:
             return np.zeros(len(centroids), dtype=bool)
         d = np.hypot(*(centroids[:, None, :] - ahead[None, :, :]).transpose(2, 0, 1))

@@ -86,11 +86,12 @@ class Tracker:
     def __len__(self) -> int:
         return int(self._ids.shape[0])
 
-    def moving_at(self, stamp: float) -> np.ndarray:
-        """Where the tracks that moved at the last update are at ``stamp`` (M, 2), at constant velocity."""
+    def moving_at(self, stamp: float, also: np.ndarray | None = None) -> np.ndarray:
+        """Where the tracks that moved at the last update (and those ``also`` selects, a mask over the last
+        update's tracks) are at ``stamp`` (M, 2), at constant velocity."""
         if self.stamp is None:
             return np.zeros((0, 2))
-        x = self._x[self._moving]
+        x = self._x[self._moving if also is None else self._moving | also]
         return x[:, :2] + x[:, 2:] * (stamp - self.stamp)
 
     def update(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None = None,

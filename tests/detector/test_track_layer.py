@@ -256,3 +256,22 @@ def test_tracks_in_odom_stay_still_when_localization_corrects_the_map_pose():
         out = bank.add_scan(t, ranges, poses={"odom": sensor, "map": (sensor[0] + jump, sensor[1], sensor[2])})
         ghosts.append(len(out))
     assert sum(ghosts) == 0
+
+
+def test_the_people_report_keeps_a_person_standing_still_and_the_moving_one_does_not():
+    still = np.array([[1.0, 2.0]])
+    people = np.vstack((START[:1], still))
+    velocity = np.vstack((VELOCITY[:1], np.zeros((1, 2))))
+    layers = {report: TrackLayer(TrackLayerConfig(report=report), angle_min=-math.pi, angle_increment=INC,
+                                 n_points=N, range_min=0.1, range_max=8.0) for report in ("moving", "people")}
+    for t, truth, sensor, ranges in walk(people=people, velocity=velocity, steps=40):
+        reported = {}
+        for report, layer in layers.items():
+            tracks = layer.add_scan(t, ranges, sensor)
+            keep, confidence = layer.reported(tracks)
+            reported[report] = tracks.positions[keep]
+    def near(positions, point):
+        return bool(len(positions)) and np.hypot(*(positions - point).T).min() < 0.3
+    assert near(reported["people"], still[0]) and not near(reported["moving"], still[0])
+    assert near(reported["people"], truth[0]) and near(reported["moving"], truth[0])
+    assert len(reported["people"]) == 2  # no wall is a person
