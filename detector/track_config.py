@@ -124,8 +124,9 @@ class TrackLayerConfig:
     """Segments up to this wide are legs."""
     radius_max: float = 0.6
     """The largest radius the circle model of a segment's centre may assume."""
-    pair_distance: float = 0.8
-    """Two legs whose centres lie this close are one person's (a fast walker's feet are a step apart)."""
+    pair_distance: float = 1.0
+    """Two legs whose centres lie this close are one person's (a walker's feet are up to a step apart: 0.9 m
+    at 2 m/s by the walk ratio)."""
     leg_noise: float = 0.45
     """Position uncertainty (m) of a person seen by one leg (a leg swings up to half a step from the body)."""
     person_noise: float = 0.08
