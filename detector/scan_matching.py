@@ -242,10 +242,8 @@ class ScanOdometry:
         self.key_distance, self.key_angle = float(key_distance), float(key_angle)
         prior = _prior_information(motion_sigma)
         self._prior = None if prior is not None and not np.any(prior) else prior
-        self.motion_sigma = tuple(float(v) for v in motion_sigma)
         self.predict, self.coast_time, self.scan_period = predict, float(coast_time), float(scan_period)
         self.co_moving_distance, self.co_moving_width = float(co_moving_distance), float(co_moving_width)
-        self.map_keys = map_keys
         self.co_moving = 0
         self._history: deque[tuple[Pose2D, np.ndarray]] = deque(maxlen=HISTORY)
         self.pose: Pose2D = (0.0, 0.0, 0.0)
