@@ -155,16 +155,17 @@ class FlowFieldConfig:
     @classmethod
     def crowd(cls, **overrides: Any) -> FlowFieldConfig:
         """For a holonomic robot in an open crowd (CrowdNav's circle crossing): objects repel only when the
-        robot would meet them soon, and the governor keeps the most progress that stays clear.
+        robot would meet them soon.
 
-        Time-to-collision weighting, cores swept relative to the robot, the governor ranking its alternatives
-        by the base field's command among 32 holonomic headings, with a wider margin (people who do not see
-        the robot swerve round each other); measured on ``crowdnav_circle`` (on the unicycle's crossing
-        traffic the default does better).
+        Time-to-collision weighting, cores swept relative to the robot, and a governor choosing among 32
+        holonomic headings with a wider margin (people who do not see the robot swerve round each other).
+        Measured on ``crowdnav_circle``; on the unicycle's crossing traffic the default does better. Ranking
+        the governor's alternatives by the base field (``governor_reference="base"``) is faster still with
+        true object states but collides more often with detected ones.
         """
         return cls.from_dict(
-            dict(ttc_horizon=3.0, ttc_margin=0.3, relative_core=True, governor_reference="base",
-                 governor_headings=32, governor_margin=0.15, name="crowd")
+            dict(ttc_horizon=3.0, ttc_margin=0.6, relative_core=True, governor_headings=32, governor_margin=0.15,
+                 name="crowd")
             | overrides
         )
 

@@ -13,9 +13,10 @@ from flowfield.governor import choose, holonomic_candidates
 
 ROBOT_RADIUS = 0.25
 CROWD = FlowFieldConfig.crowd()
+WEIGHTS = FlowFieldConfig(ttc_horizon=3.0, ttc_margin=0.3)
 
 
-def _weight(obj, velocity, robot_velocity=(1.0, 0.0), config=CROWD) -> float:
+def _weight(obj, velocity, robot_velocity=(1.0, 0.0), config=WEIGHTS) -> float:
     pairs = PairGeometry.of(np.zeros((1, 2)), np.array([obj], float))
     return float(meeting_weights(pairs, np.array([robot_velocity], float), np.array([velocity], float),
                                  ROBOT_RADIUS, config)[0, 0])
@@ -117,7 +118,7 @@ def test_holonomic_candidates_have_the_asked_headings():
 
 
 def test_the_crowd_preset_and_published_form():
-    assert (CROWD.ttc_horizon, CROWD.relative_core, CROWD.governor_reference) == (3.0, True, "base")
+    assert (CROWD.ttc_horizon, CROWD.relative_core, CROWD.governor_headings) == (3.0, True, 32)
     published = FlowFieldConfig.published()
     assert (published.ttc_horizon, published.relative_core, published.governor_reference) == (0.0, False, "field")
     assert FlowFieldConfig().ttc_horizon == 0.0
