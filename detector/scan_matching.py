@@ -45,7 +45,8 @@ class MatchConfig:
     window: int = 3
     """Reference beams looked at on each side of a point's bearing."""
     huber: float = 0.02
-    """Residuals beyond this are weighted down (Huber); beyond three times the median, and this, left out."""
+    """Residuals beyond this are weighted down (Huber); beyond three times the median and the step's association
+    distance both, left out (a few posts fixing what a wall leaves free are not outvoted by the wall)."""
     min_pairs: int = 4
     """Fewer associated points than this: the match fails."""
     tolerance: float = 1e-4
