@@ -256,3 +256,16 @@ def test_on_the_stationary_real_recording_the_odometry_stays_within_two_centimet
 def test_bad_settings_are_refused_naming_the_field(make, error, message):
     with pytest.raises(error, match=message):
         make()
+
+
+def test_a_few_posts_fix_the_motion_along_a_wall_that_outnumbers_them():
+    """Over a hundred wall points fit at any shift along the wall; three posts' residuals must not be cut
+    as outliers of the wall's."""
+    wall = [(np.array([-3.0, 3.0]), np.array([13.0, 3.0]))]
+    posts = [(1.0, -1.5, 0.1), (3.0, 1.2, 0.08), (4.5, -2.0, 0.12)]
+    reference = scan(ANGLES, (0.0, 0.0, 0.0), posts, wall, 6.0)
+    moved = (0.07, 0.0035, 0.0)
+    result = match_scans(reference, scan(ANGLES, moved, posts, wall, 6.0), GEOMETRY)
+    assert result.converged and result.constrained
+    assert result.pose[0] == pytest.approx(0.07, abs=0.01)  # the posts' curved faces shift a little as seen
+    assert np.allclose(result.pose[1:], moved[1:], atol=0.001)
