@@ -147,8 +147,9 @@ class FlowFieldConfig:
         """The dipole flow field as published: every fix of this project switched off."""
         return cls.from_dict(
             dict(object_core=False, pass_side="none", smooth_dipole=False, robot_moment="velocity",
-                 progress_preserving_repulsion=False, governor_horizon=0.0, ttc_horizon=0.0, memory_hold=0.0, goal_fade_distance=0.0,
-                 lidar_range=0.0, lidar_object_tolerance=0.0, path_margin=0.0, name="published")
+                 progress_preserving_repulsion=False, governor_horizon=0.0, ttc_horizon=0.0, memory_hold=0.0,
+                 goal_fade_distance=0.0, lidar_range=0.0, lidar_object_tolerance=0.0, path_margin=0.0,
+                 name="published")
             | overrides
         )
 
@@ -159,9 +160,9 @@ class FlowFieldConfig:
 
         Time-to-collision weighting, cores swept relative to the robot, and a governor choosing among 32
         holonomic headings with a wider margin (people who do not see the robot swerve round each other).
-        Measured on ``crowdnav_circle``; on the unicycle's crossing traffic the default does better. Ranking
-        the governor's alternatives by the base field (``governor_reference="base"``) is faster still with
-        true object states but collides more often with detected ones.
+        Measured on ``crowdnav_circle`` only (the unicycle scenarios keep the default). Ranking the governor's
+        alternatives by the base field (``governor_reference="base"``) is faster still with true object
+        states but collides more often with detected ones.
         """
         return cls.from_dict(
             dict(ttc_horizon=3.0, ttc_margin=0.6, relative_core=True, governor_headings=32, governor_margin=0.15,

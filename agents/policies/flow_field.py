@@ -9,9 +9,9 @@ import numpy as np
 from agents.envs import Perception
 from agents.policies.interface import Policy, holonomic_action, lidar_points, objects_of, robot_state, unicycle_action
 from agents.scene import Scene
-from mof_env import RobotConfig
 from flowfield import ControllerConfig, FlowFieldConfig, FlowFieldPlanner, HolonomicController, UnicycleController
 from flowfield.object_memory import ObjectMemory
+from mof_env import RobotConfig
 
 REVERSE_SPEED = 0.4
 """Backing-away speed of the flow-field controller (m/s), capped by the robot's own reverse limit."""

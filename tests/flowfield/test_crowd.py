@@ -138,3 +138,13 @@ def test_the_crowd_preset_and_published_form():
 def test_bad_crowd_settings_are_named(changes, error, words):
     with pytest.raises(error, match=words):
         FlowFieldConfig.crowd(**changes)
+
+
+def test_only_a_holonomic_robot_that_changes_velocity_within_a_step_is_agile():
+    from agents.policies.flow_field import is_agile
+    from mof_env import RobotConfig
+
+    crowdnav = RobotConfig(radius=0.3, kinematics="holonomic", max_speed=1.0, max_acceleration=1000.0)
+    assert is_agile(crowdnav, 0.25)
+    assert not is_agile(RobotConfig(radius=0.3, kinematics="holonomic", max_speed=1.0, max_acceleration=2.0), 0.25)
+    assert not is_agile(RobotConfig(radius=0.3, max_speed=1.0, max_acceleration=1000.0), 0.25)
