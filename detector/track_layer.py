@@ -46,7 +46,7 @@ from detector.compile import COMPILED
 from detector.frames import Pose2D
 from detector.scan_geometry import ScanGeometry
 from detector.static_memory import StaticMemory
-from detector.track_config import StaticMemoryConfig, TrackConfig, TrackLayerConfig
+from detector.track_config import TrackLayerConfig
 from detector.tracks import TrackArray, Tracker, moving_confidence
 from detector.validation import check_int
 
