@@ -24,7 +24,9 @@ class FlowFieldPolicy(Policy):
     repulsion) that ignores moving objects. ``config`` defaults to this
     project's field, and for an agile robot (:func:`is_agile`: CrowdNav's) to
     ``FlowFieldConfig.crowd()`` with the ``ControllerConfig.full_speed()``
-    speed laws; ``FlowFieldConfig.published()`` is the method as published.
+    speed laws. A given ``config`` runs with the default controller unless
+    ``agile`` is True; ``agile=False`` gives this project's field and controller
+    for any robot. ``FlowFieldConfig.published()`` is the method as published.
     With ``config.memory_hold`` > 0 objects that drop out of perception are
     remembered (:class:`flowfield.object_memory.ObjectMemory`); with
     ``config.lidar_range`` > 0 the returns of the step's scan (``info["scan"]``,
@@ -32,8 +34,11 @@ class FlowFieldPolicy(Policy):
     """
 
     def __init__(self, perception: Perception = "detector", config: FlowFieldConfig | None = None,
-                 dipoles: bool = True, name: str = "flowfield") -> None:
+                 dipoles: bool = True, name: str = "flowfield", agile: bool | None = None) -> None:
+        if agile is not None and not isinstance(agile, bool):
+            raise TypeError(f"agile must be True, False or None (decided by the robot), got {agile!r}")
         self.perception = perception
+        self.agile = agile
         self._given = config
         self.config = config or FlowFieldConfig()
         self.dipoles = dipoles
@@ -45,7 +50,7 @@ class FlowFieldPolicy(Policy):
     def reset(self, scene: Scene) -> None:
         super().reset(scene)
         robot = scene.robot
-        agile = is_agile(robot, scene.control_dt)
+        agile = self.agile if self.agile is not None else self._given is None and is_agile(robot, scene.control_dt)
         key = (scene.map_key, robot.radius, robot.kinematics, robot.max_speed, robot.max_angular_speed,
                robot.max_acceleration, agile)
         if self._planner is None or key != self._planner_key:
