@@ -46,8 +46,9 @@ class TrackConfig:
     moving_sigmas: float = 1.0
     """... and above this many standard deviations of its speed."""
     still_sigmas: float = 0.5
-    """A moving track stays moving while its speed exceeds ``min_speed`` and this many standard deviations
-    (at most ``moving_sigmas``): a walker's speed dips at every step, a stopped one's falls below ``min_speed``."""
+    """A walker's moving track (one ever measured as a pair of legs) stays moving while its speed exceeds
+    ``min_speed`` and this many standard deviations (at most ``moving_sigmas``): a walker's speed dips at
+    every step, a stopped one's falls below ``min_speed``."""
 
     def __post_init__(self) -> None:
         check_number("tracks.acceleration_noise", self.acceleration_noise, 0.0, 1e4, low_open=True)

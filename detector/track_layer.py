@@ -116,7 +116,7 @@ class TrackLayer:
         self.measured = self.measure(stamp, ranges, pose, time_increment)
         m = self.measured
         delays = None if time_increment == 0 else time_increment * _middle(m.beams, self.geometry.n_points)
-        tracks = self.tracker.update(stamp, m.positions, m.noise, delays, m.starts)
+        tracks = self.tracker.update(stamp, m.positions, m.noise, delays, m.starts, m.legs == 2)
         self._remember(tracks)
         return tracks
 

@@ -16,8 +16,9 @@
 - of two tracks closer than ``merge_distance`` and moving alike, the one with
   fewer updates is deleted;
 - a track *moves* when its speed exceeds both ``min_speed`` and
-  ``moving_sigmas`` standard deviations of its speed estimate, and keeps
-  moving while it exceeds ``min_speed`` and ``still_sigmas`` of them.
+  ``moving_sigmas`` standard deviations of its speed estimate; a walker's
+  track (one a measurement of a walker updated) keeps moving while it
+  exceeds ``min_speed`` and ``still_sigmas`` of them.
 """
 
 from __future__ import annotations
@@ -82,6 +83,7 @@ class Tracker:
         self._hits = np.zeros(0, dtype=np.int64)
         self._last_seen = np.zeros(0)
         self._moving = np.zeros(0, dtype=bool)
+        self._walker = np.zeros(0, dtype=bool)
 
     def __len__(self) -> int:
         return int(self._ids.shape[0])
@@ -95,7 +97,8 @@ class Tracker:
         return x[:, :2] + x[:, 2:] * (stamp - self.stamp)
 
     def update(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None = None,
-               delays: np.ndarray | None = None, starts: np.ndarray | None = None) -> TrackArray:
+               delays: np.ndarray | None = None, starts: np.ndarray | None = None,
+               walkers: np.ndarray | None = None) -> TrackArray:
         """Predict every track to ``stamp``, pair them with the measured ``positions`` (K, 2) and update.
 
         ``noise``: each measurement's position standard deviation (K,), m, or
@@ -104,7 +107,9 @@ class Tracker:
         measured, in seconds after ``stamp`` (K,) (a spinning sensor's beams);
         None: at ``stamp``. ``starts``: which measurements may start a track
         when no track takes them (K,) bool; the others update only confirmed
-        tracks; None: all. The tracks report their states at ``stamp``.
+        tracks; None: all. ``walkers``: which measurements are of walkers (K,)
+        bool, whose tracks keep moving down to ``still_sigmas``; None: none.
+        The tracks report their states at ``stamp``.
         """
         stamp, z, r = self._checked(stamp, positions, noise)
         tau = np.zeros(len(z)) if delays is None else np.asarray(delays, dtype=float).reshape(-1)
@@ -113,6 +118,9 @@ class Tracker:
         may_start = np.ones(len(z), dtype=bool) if starts is None else np.asarray(starts)
         if may_start.shape != (len(z),) or may_start.dtype != bool:
             raise ValueError(f"starts must be {len(z)} booleans, got {starts!r}")
+        walking = np.zeros(len(z), dtype=bool) if walkers is None else np.asarray(walkers)
+        if walking.shape != (len(z),) or walking.dtype != bool:
+            raise ValueError(f"walkers must be {len(z)} booleans, got {walkers!r}")
         if self.stamp is not None:
             self._predict(stamp - self.stamp)
         self.stamp = stamp
@@ -121,16 +129,18 @@ class Tracker:
         if len(tracks):
             self._correct(tracks, z[paired], r[paired], tau[paired])
             measurement[tracks] = paired
+            self._walker[tracks] |= walking[paired]
         self._hits[measurement >= 0] += 1
         self._last_seen[measurement >= 0] = stamp
         left = may_start.copy()
         left[paired] = False
         unpaired = np.flatnonzero(left)
         measurement = np.concatenate((measurement, unpaired))
-        self._start(z[unpaired], r[unpaired], stamp)
+        self._start(z[unpaired], r[unpaired], stamp, walking[unpaired])
         keep = self._survivors(stamp)
         self._x, self._p, self._ids = self._x[keep], self._p[keep], self._ids[keep]
         self._hits, self._last_seen, self._moving = self._hits[keep], self._last_seen[keep], self._moving[keep]
+        self._walker = self._walker[keep]
         return self._report(measurement[keep])
 
     # ------------------------------------------------------------ internals
@@ -192,7 +202,7 @@ class Tracker:
         """Kalman updates of ``tracks`` by their measurements, taken ``tau`` after the stamp (Joseph form)."""
         (tk.kalman_update if COMPILED else tk.kalman_update_arrays)(self._x, self._p, tracks, z, r, tau)
 
-    def _start(self, z: np.ndarray, r: np.ndarray, stamp: float) -> None:
+    def _start(self, z: np.ndarray, r: np.ndarray, stamp: float, walkers: np.ndarray) -> None:
         n = len(z)
         x = np.zeros((n, STATE))
         x[:, :2] = z
@@ -206,6 +216,7 @@ class Tracker:
         self._hits = np.concatenate((self._hits, np.ones(n, dtype=np.int64)))
         self._last_seen = np.concatenate((self._last_seen, np.full(n, stamp)))
         self._moving = np.concatenate((self._moving, np.zeros(n, dtype=bool)))
+        self._walker = np.concatenate((self._walker, walkers))
 
     def _survivors(self, stamp: float) -> np.ndarray:
         """Tracks seen recently enough, and not a weaker duplicate of another: within ``merge_distance`` of
@@ -222,7 +233,7 @@ class Tracker:
         speed, sigma = (tk.speeds if COMPILED else tk.speeds_arrays)(self._x, self._p)
         confirmed = self._hits >= self.config.confirm_hits
         c = self.config
-        sigmas = np.where(self._moving, c.still_sigmas, c.moving_sigmas)
+        sigmas = np.where(self._moving & self._walker, c.still_sigmas, c.moving_sigmas)
         moving = confirmed & (speed > c.min_speed) & (speed > sigmas * sigma)
         self._moving = moving
         return TrackArray(

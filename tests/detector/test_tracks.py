@@ -143,16 +143,17 @@ def test_two_tracks_of_one_object_merge_and_two_objects_passing_do_not():
     assert reports[-1].confirmed.sum() == 2
 
 
-def _slowing(config, slow=0.3, steps=60):
+def _slowing(config, slow=0.3, steps=60, walker=True):
     """A track at 1 m/s that slows to ``slow`` m/s at scan 30 (noiseless): its moving flags from scan 25."""
     tracker, flags, x = Tracker(config), [], 0.0
     for k in range(steps):
         x += (1.0 if k < 30 else slow) * DT
-        flags.append(bool(tracker.update(DT * k, np.array([[x, 0.0]])).moving[0]))
+        out = tracker.update(DT * k, np.array([[x, 0.0]]), walkers=np.array([walker]))
+        flags.append(bool(out.moving[0]))
     return flags[25:]
 
 
-def test_a_moving_track_stays_moving_down_to_still_sigmas_and_a_stopped_one_does_not():
+def test_a_walkers_moving_track_stays_moving_down_to_still_sigmas_and_a_stopped_one_does_not():
     # 1 m/s passes 3 sigmas of its speed (~0.23 m/s); 0.3 m/s does not, but passes min_speed
     kept = _slowing(TrackConfig(moving_sigmas=3.0, still_sigmas=0.0))
     dropped = _slowing(TrackConfig(moving_sigmas=3.0, still_sigmas=3.0))
@@ -160,6 +161,8 @@ def test_a_moving_track_stays_moving_down_to_still_sigmas_and_a_stopped_one_does
     assert dropped[:5] == [True] * 5 and not any(dropped[-20:])
     stopped = _slowing(TrackConfig(moving_sigmas=3.0, still_sigmas=0.0), slow=0.0)
     assert not any(stopped[-20:])
+    not_a_walker = _slowing(TrackConfig(moving_sigmas=3.0, still_sigmas=0.0), walker=False)
+    assert not_a_walker == dropped  # what was never seen as a walker gets no such grace
 
 
 def test_measurements_that_may_not_start_tracks_only_update_confirmed_ones():
@@ -178,6 +181,8 @@ def test_measurements_that_may_not_start_tracks_only_update_confirmed_ones():
     assert out.measurement.tolist() == [0] and len(out) == 1  # the confirmed track takes it; the other is dropped
     with pytest.raises(ValueError, match="starts must be 1 booleans"):
         tracker.update(1.0, np.array([[1.0, 0.0]]), starts=np.array([1]))
+    with pytest.raises(ValueError, match="walkers must be 1 booleans"):
+        tracker.update(1.0, np.array([[1.0, 0.0]]), walkers=np.array([True, False]))
     assert tracker.stamp == 0.9
 
 
