@@ -160,9 +160,10 @@ class FlowFieldConfig:
 
         Time-to-collision weighting, cores swept relative to the robot, and a governor choosing among 32
         holonomic headings with a wider margin (people who do not see the robot swerve round each other).
-        Measured on ``crowdnav_circle`` only (the unicycle scenarios keep the default). Ranking the governor's
-        alternatives by the base field (``governor_reference="base"``) is faster still with true object
-        states but collides more often with detected ones.
+        Measured on ``crowdnav_circle`` only: with the ``ControllerConfig.full_speed`` laws about 1.8 s
+        faster to the goal than the default, at the cost of a closer pass and more collisions with detected
+        people. Ranking the governor's alternatives by the base field (``governor_reference="base"``) is
+        faster still with true object states but collides more often with detected ones.
         """
         return cls.from_dict(
             dict(ttc_horizon=3.0, ttc_margin=0.6, relative_core=True, governor_headings=32, governor_margin=0.15,

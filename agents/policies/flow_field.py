@@ -9,6 +9,7 @@ import numpy as np
 from agents.envs import Perception
 from agents.policies.interface import Policy, holonomic_action, lidar_points, objects_of, robot_state, unicycle_action
 from agents.scene import Scene
+from detector.validation import check_bool
 from flowfield import ControllerConfig, FlowFieldConfig, FlowFieldPlanner, HolonomicController, UnicycleController
 from flowfield.object_memory import ObjectMemory
 from mof_env import RobotConfig
@@ -22,11 +23,11 @@ class FlowFieldPolicy(Policy):
 
     ``dipoles=False`` gives the base flow field (global path + static
     repulsion) that ignores moving objects. ``config`` defaults to this
-    project's field, and for an agile robot (:func:`is_agile`: CrowdNav's) to
-    ``FlowFieldConfig.crowd()`` with the ``ControllerConfig.full_speed()``
-    speed laws. A given ``config`` runs with the default controller unless
-    ``agile`` is True; ``agile=False`` gives this project's field and controller
-    for any robot. ``FlowFieldConfig.published()`` is the method as published.
+    project's field; ``FlowFieldConfig.published()`` is the method as published.
+    ``agile=True`` is for a robot that :func:`is_agile` (CrowdNav's): the
+    controller gets the ``ControllerConfig.full_speed()`` speed laws and
+    ``config`` defaults to ``FlowFieldConfig.crowd()``, faster through a crowd
+    but closer to people, and so more often hit when perception errs.
     With ``config.memory_hold`` > 0 objects that drop out of perception are
     remembered (:class:`flowfield.object_memory.ObjectMemory`); with
     ``config.lidar_range`` > 0 the returns of the step's scan (``info["scan"]``,
@@ -34,34 +35,32 @@ class FlowFieldPolicy(Policy):
     """
 
     def __init__(self, perception: Perception = "detector", config: FlowFieldConfig | None = None,
-                 dipoles: bool = True, name: str = "flowfield", agile: bool | None = None) -> None:
-        if agile is not None and not isinstance(agile, bool):
-            raise TypeError(f"agile must be True, False or None (decided by the robot), got {agile!r}")
+                 dipoles: bool = True, name: str = "flowfield", agile: bool = False) -> None:
+        check_bool("agile", agile)
         self.perception = perception
         self.agile = agile
-        self._given = config
-        self.config = config or FlowFieldConfig()
+        self.config = config or (FlowFieldConfig.crowd() if agile else FlowFieldConfig())
         self.dipoles = dipoles
         self.name = name
         self._planner: FlowFieldPlanner | None = None
-        self._planner_key: tuple[str, float, str, float, float, float, bool] | None = None
+        self._planner_key: tuple[str, float, str, float, float, float] | None = None
         self._memory = ObjectMemory(self.config.memory_hold, self.config.memory_gate)
 
     def reset(self, scene: Scene) -> None:
         super().reset(scene)
         robot = scene.robot
-        agile = self.agile if self.agile is not None else self._given is None and is_agile(robot, scene.control_dt)
+        if self.agile and not is_agile(robot, scene.control_dt):
+            raise ValueError(f"agile=True needs a holonomic robot that reaches any velocity within a control step "
+                             f"({scene.control_dt} s), got a {robot.kinematics} robot with max_speed {robot.max_speed} "
+                             f"m/s and max_acceleration {robot.max_acceleration} m/s^2")
         key = (scene.map_key, robot.radius, robot.kinematics, robot.max_speed, robot.max_angular_speed,
-               robot.max_acceleration, agile)
+               robot.max_acceleration)
         if self._planner is None or key != self._planner_key:
             # The grid router's distance fields depend only on the map and the robot: reuse them across episodes.
             limits = dict(v_max=robot.max_speed, w_max=robot.max_angular_speed,
                           reverse_speed=min(REVERSE_SPEED, robot.max_reverse_speed),
                           max_acceleration=robot.max_acceleration)
-            controller_config = ControllerConfig.full_speed(**limits) if agile else ControllerConfig(**limits)
-            if self._given is None:
-                self.config = FlowFieldConfig.crowd() if agile else FlowFieldConfig()
-                self._memory = ObjectMemory(self.config.memory_hold, self.config.memory_gate)
+            controller_config = ControllerConfig.full_speed(**limits) if self.agile else ControllerConfig(**limits)
             kind = UnicycleController if robot.kinematics == "unicycle" else HolonomicController
             self._planner = FlowFieldPlanner(scene.grid(), robot.radius, self.config, kind(controller_config))
             self._planner_key = key
@@ -91,8 +90,8 @@ def is_agile(robot: RobotConfig, control_dt: float) -> bool:
     """Whether ``robot`` is holonomic and reaches any velocity within one control step of ``control_dt`` s.
 
     Such a robot (CrowdNav's, whose velocity is set every step) can leave the
-    way of anyone at the next step, so the governor's check every step keeps
-    it safe without slowing in advance or keeping wide of people it will not meet.
+    way of anyone at the next step, so it need not slow down in advance: the
+    governor checks its way every step.
     """
     return robot.kinematics == "holonomic" and 2.0 * robot.max_speed <= robot.max_acceleration * control_dt
 

@@ -150,30 +150,30 @@ def test_only_a_holonomic_robot_that_changes_velocity_within_a_step_is_agile():
     assert not is_agile(RobotConfig(radius=0.3, max_speed=1.0, max_acceleration=1000.0), 0.25)
 
 
-def test_the_policy_takes_agile_as_a_bool_or_none():
+def test_the_policy_takes_agile_as_a_bool():
     from agents.policies.flow_field import FlowFieldPolicy
 
     with pytest.raises(TypeError, match="agile"):
         FlowFieldPolicy("oracle", agile="yes")
 
 
-def test_the_policy_runs_crowdnav_with_the_crowd_settings_unless_told_otherwise():
+def test_an_agile_policy_runs_crowdnav_with_the_crowd_settings_and_refuses_a_unicycle():
     from agents.envs import make_env
     from agents.policies.flow_field import FlowFieldPolicy
     from agents.scene import scene_of
 
-    env = make_env("mof_env/CrowdNavCircle-v0", "oracle")
-    try:
-        env.reset(seed=0)
-        scene = scene_of(env)
-        chosen = FlowFieldPolicy("oracle")
-        chosen.reset(scene)
-        assert (chosen.config.name, chosen._planner.controller.config.name) == ("crowd", "full_speed")
-        former = FlowFieldPolicy("oracle", agile=False)
-        former.reset(scene)
-        assert (former.config.name, former._planner.controller.config.name) == ("default", "default")
-        given = FlowFieldPolicy("oracle", FlowFieldConfig.published())
-        given.reset(scene)
-        assert (given.config.name, given._planner.controller.config.name) == ("published", "default")
-    finally:
-        env.close()
+    def reset(policy: FlowFieldPolicy, env_id: str) -> FlowFieldPolicy:
+        env = make_env(env_id, "oracle")
+        try:
+            env.reset(seed=0)
+            policy.reset(scene_of(env))
+        finally:
+            env.close()
+        return policy
+
+    agile = reset(FlowFieldPolicy("oracle", agile=True), "mof_env/CrowdNavCircle-v0")
+    assert (agile.config.name, agile._planner.controller.config.name) == ("crowd", "full_speed")
+    default = reset(FlowFieldPolicy("oracle"), "mof_env/CrowdNavCircle-v0")
+    assert (default.config.name, default._planner.controller.config.name) == ("default", "default")
+    with pytest.raises(ValueError, match="agile=True needs a holonomic robot"):
+        reset(FlowFieldPolicy("oracle", agile=True), "mof_env/Crossing-v0")
