@@ -62,7 +62,15 @@ SCENES: tuple[tuple[Walker, LidarModel], ...] = (
 """(object, lidar model) of the scenes every detector-benchmark case runs in, in the table's order."""
 SCENE_NAMES = tuple(f"{walker}-{lidar}" for walker, lidar in SCENES)
 """The scenes as ``mof bench detector --scene`` names them."""
+NAVIGATION_SCENES = ("default", *SCENE_NAMES)
+"""The scenes ``mof bench navigation --scenes`` runs: the scenario's own defaults, or one of :data:`SCENES`."""
+WALKER_PARAMS: dict[str, str | None] = {
+    "crossing": "walkers", "navigation": "walkers", "office": "walkers", "crowdnav_circle": "humans",
+    "office_people": None, "office_people_blind": None,
+}
+"""The scenario parameter that makes its walkers discs or persons (None: persons only)."""
 
 
-__all__ = ["ALGORITHMS", "BACKENDS", "DEFAULT_POLICIES", "POLICY_DESCRIPTIONS", "DEFAULT_SCENARIOS", "PERCEPTIONS", "POLICY_NAMES", "Perception", "SCENARIO_ALIASES", "SCENARIO_IDS", "SCENE_NAMES", "SCENES", "LidarModel", "Walker",
-           "policies_help", "scenario_name"]
+__all__ = ["ALGORITHMS", "BACKENDS", "DEFAULT_POLICIES", "POLICY_DESCRIPTIONS", "DEFAULT_SCENARIOS", "NAVIGATION_SCENES",
+           "PERCEPTIONS", "POLICY_NAMES", "Perception", "SCENARIO_ALIASES", "SCENARIO_IDS", "SCENE_NAMES", "SCENES",
+           "WALKER_PARAMS", "LidarModel", "Walker", "policies_help", "scenario_name"]

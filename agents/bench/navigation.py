@@ -15,8 +15,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
-from agents.catalogue import (BACKENDS, DEFAULT_POLICIES, DEFAULT_SCENARIOS, PERCEPTIONS, POLICY_NAMES,
-                              SCENARIO_ALIASES, SCENARIO_IDS)
+from agents.catalogue import (BACKENDS, DEFAULT_POLICIES, DEFAULT_SCENARIOS, NAVIGATION_SCENES, PERCEPTIONS,
+                              POLICY_NAMES, SCENARIO_ALIASES, SCENARIO_IDS)
 from agents.cli import scenario_arg
 
 if TYPE_CHECKING:
@@ -69,6 +69,11 @@ def register_navigation(bench_subparsers: argparse._SubParsersAction) -> None:
                         help=f"comma-separated, of {list(POLICY_NAMES)} (default: {','.join(DEFAULT_POLICIES)})")
     parser.add_argument("--perceptions", type=_names(PERCEPTIONS), default=PERCEPTIONS, metavar="NAMES",
                         help=f"comma-separated, of {list(PERCEPTIONS)} (default: {','.join(PERCEPTIONS)})")
+    parser.add_argument("--scenes", type=_names(NAVIGATION_SCENES), default=("default",), metavar="NAMES",
+                        help=f"comma-separated, of {list(NAVIGATION_SCENES)}: each scenario with its own walkers "
+                             "and lidar, or with discs or persons on legs and the clean or the realistic lidar, "
+                             "side by side in one table (a scenario whose walkers are persons only skips the "
+                             "disc scenes; default: default)")
     parser.add_argument("--episodes", type=int, default=500, metavar="N",
                         help="test episodes per cell (default: %(default)s)")
     parser.add_argument("--seed-offset", type=int, default=0, metavar="N",
@@ -98,7 +103,7 @@ def _config(args: argparse.Namespace) -> tuple[NavigationBenchConfig, list[str]]
     config = NavigationBenchConfig(
         scenarios=args.scenarios, policies=args.policies, perceptions=args.perceptions, episodes=args.episodes,
         seed_offset=args.seed_offset, workers=args.workers, chunk=args.chunk, backend=args.backend,
-        models=dict(args.models),
+        models=dict(args.models), scenes=args.scenes,
     )
     if args.out.exists() and not args.out.is_dir():
         raise ValueError(f"--out {str(args.out)!r} is a file, not a directory")

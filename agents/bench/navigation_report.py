@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from agents.bench.statistics import Estimate, mean, rate
+from agents.catalogue import NAVIGATION_SCENES
 from agents.episodes import FAILURE_CLASSES
 
 OUTCOMES = ("success", "collision", "timeout")
@@ -29,7 +30,7 @@ SHARES = ("hit_still_of_failures",)
 """Rates over a cell's failed episodes: the share in which the robot was still when an obstacle hit it."""
 RATES = (*OUTCOMES, *FAILURES, *SHARES)
 
-EPISODE_FIELDS = ("scenario", "policy", "perception", "seed", "outcome", "steps", "time", "path_length",
+EPISODE_FIELDS = ("scenario", "scene", "policy", "perception", "seed", "outcome", "steps", "time", "path_length",
                   "min_clearance", "discomfort_steps", "discomfort_frequency", "reward", "collided_with",
                   "failure_class", "contact_speed_m_per_s", "obstacle_reacts", "personal_space_steps",
                   "personal_space_share", "personal_space_entries", "path_irregularity_rad_per_m", "jerk_m_per_s3")
@@ -62,20 +63,21 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Estimate]:
 
 
 def cell_rows(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One summary row per (scenario, policy, perception), in first-seen order."""
-    cells: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    """One summary row per (scenario, scene, policy, perception), in first-seen order (records without a
+    scene are of the scenario's default one)."""
+    cells: dict[tuple[str, str, str, str], list[dict[str, Any]]] = {}
     for r in records:
-        cells.setdefault((r["scenario"], r["policy"], r["perception"]), []).append(r)
+        cells.setdefault((r["scenario"], r.get("scene", "default"), r["policy"], r["perception"]), []).append(r)
     rows = []
-    for (scenario, policy, perception), group in cells.items():
+    for (scenario, scene, policy, perception), group in cells.items():
         stats = summarise(sorted(group, key=lambda r: r["seed"]))
-        rows.append({"scenario": scenario, "policy": policy, "perception": perception, "episodes": len(group),
-                     **{name: est.to_dict() for name, est in stats.items()}})
+        rows.append({"scenario": scenario, "scene": scene, "policy": policy, "perception": perception,
+                     "episodes": len(group), **{name: est.to_dict() for name, est in stats.items()}})
     return rows
 
 
 def _flat(row: dict[str, Any]) -> dict[str, Any]:
-    out = {k: row[k] for k in ("scenario", "policy", "perception", "episodes")}
+    out = {k: row[k] for k in ("scenario", "scene", "policy", "perception", "episodes")}
     for name in (*RATES, *MEASURES):
         for part in ("value", "low", "high"):
             out[f"{name}_{part}"] = row[name][part]
@@ -107,12 +109,15 @@ def _failures(row: dict[str, Any]) -> str:
 
 
 def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The summary as a Markdown table; every cell ``value [95 % CI]``, but the failure shares (values only)."""
-    head = ["scenario", "policy", "perception", "n", *OUTCOMES, *MEASURES.values(),
+    """The summary as a Markdown table; every cell ``value [95 % CI]``, but the failure shares (values only);
+    a scene column when any row is not of its scenario's default scene."""
+    scenes = any(row.get("scene", "default") != "default" for row in rows)
+    head = ["scenario", *(["scene"] if scenes else []), "policy", "perception", "n", *OUTCOMES, *MEASURES.values(),
             "failures: hit moving/hit still/wall/stuck/timeout"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
-        cells = [row["scenario"], row["policy"], row["perception"], str(row["episodes"])]
+        cells = [row["scenario"], *([row["scene"]] if scenes else []), row["policy"], row["perception"],
+                 str(row["episodes"])]
         cells += [_format(row[name], 2) for name in OUTCOMES]
         cells += [_format(row[name], 3 if name in ("discomfort", "personal_space_share") else 2) for name in MEASURES]
         cells.append(_failures(row))
@@ -121,23 +126,23 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def plot_success(path: Path, rows: Sequence[dict[str, Any]]) -> None:
-    """Success rate with its 95 % CI per policy and perception, one panel per scenario."""
+    """Success rate with its 95 % CI per policy and perception, one panel per scenario and scene."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    panels = list(dict.fromkeys((r["scenario"], r["scene"]) for r in rows))
     perceptions = list(dict.fromkeys(r["perception"] for r in rows))
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.5 * len(scenarios), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.8), squeeze=False)
     width = 0.8 / len(perceptions)
-    for ax, scenario in zip(axes[0], scenarios):
-        policies = list(dict.fromkeys(r["policy"] for r in rows if r["scenario"] == scenario))
+    for ax, (scenario, scene) in zip(axes[0], panels):
+        here = [r for r in rows if (r["scenario"], r["scene"]) == (scenario, scene)]
+        policies = list(dict.fromkeys(r["policy"] for r in here))
         for j, perception in enumerate(perceptions):
             xs, values, errors = [], [], [[], []]
             for i, policy in enumerate(policies):
-                match = [r for r in rows if r["scenario"] == scenario and r["policy"] == policy
-                         and r["perception"] == perception]
+                match = [r for r in here if r["policy"] == policy and r["perception"] == perception]
                 if match:
                     s = match[0]["success"]
                     xs.append(i + (j - (len(perceptions) - 1) / 2) * width)
@@ -147,7 +152,7 @@ def plot_success(path: Path, rows: Sequence[dict[str, Any]]) -> None:
             ax.bar(xs, values, width, yerr=errors, capsize=3, label=perception)
         ax.set_xticks(range(len(policies)), policies, rotation=30, ha="right")
         ax.set_ylim(0, 1.05)
-        ax.set_title(scenario)
+        ax.set_title(scenario if scene == "default" else f"{scenario} ({scene})")
         ax.set_ylabel("success rate")
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", ncol=len(perceptions), frameon=False)
@@ -167,11 +172,16 @@ def json_safe(value: Any) -> Any:
     return value
 
 
+def _scenes_order(scene: str) -> int:
+    return NAVIGATION_SCENES.index(scene) if scene in NAVIGATION_SCENES else len(NAVIGATION_SCENES)
+
+
 def write_outputs(out_dir: Path, records: Sequence[dict[str, Any]], meta: dict[str, Any],
                   plots: bool = True) -> list[dict[str, Any]]:
     """Write ``episodes.csv``, ``summary.csv``, ``summary.json``, ``table.md`` (and ``success.png``); return the rows."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    records = sorted(records, key=lambda r: (r["scenario"], r["policy"], r["perception"], r["seed"]))
+    records = sorted(({"scene": "default"} | r for r in records),
+                     key=lambda r: (r["scenario"], _scenes_order(r["scene"]), r["policy"], r["perception"], r["seed"]))
     rows = cell_rows(records)
     write_csv(out_dir / "episodes.csv", records, EPISODE_FIELDS)
     flat = [_flat(r) for r in rows]

@@ -11,9 +11,10 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
-from agents.catalogue import BACKENDS, DEFAULT_POLICIES, DEFAULT_SCENARIOS, PERCEPTIONS, POLICY_NAMES, SCENARIO_IDS
+from agents.catalogue import (BACKENDS, DEFAULT_POLICIES, DEFAULT_SCENARIOS, NAVIGATION_SCENES, PERCEPTIONS,
+                              POLICY_NAMES, SCENARIO_IDS)
 from agents.policies.learned import SHIPPED_MODELS
-from agents.bench.navigation_cells import Cell, Task, run_task
+from agents.bench.navigation_cells import Cell, Task, run_task, scene_config
 from agents.seeds import test_seeds
 from agents.training.progress import Progress
 from detector.validation import check_choice, check_int
@@ -35,9 +36,12 @@ class NavigationBenchConfig:
     backend: str = "process"
     models: Mapping[str, str] = field(default_factory=dict)
     """Learned model per scenario for ``ppo`` cells (the shipped models by default)."""
+    scenes: tuple[str, ...] = ("default",)
+    """What walks and which lidar, per scenario (:data:`agents.catalogue.NAVIGATION_SCENES`)."""
 
     def __post_init__(self) -> None:
-        for name, valid in (("scenarios", SCENARIO_IDS), ("policies", POLICY_NAMES), ("perceptions", PERCEPTIONS)):
+        for name, valid in (("scenarios", SCENARIO_IDS), ("policies", POLICY_NAMES), ("perceptions", PERCEPTIONS),
+                            ("scenes", NAVIGATION_SCENES)):
             values = getattr(self, name)
             if not values:
                 raise ValueError(f"{name} must not be empty; valid: {sorted(valid)}")
@@ -59,15 +63,20 @@ class NavigationBenchConfig:
         return str(shipped) if shipped is not None and shipped.is_file() else None
 
     def cells(self) -> tuple[list[Cell], list[str]]:
-        """The cells to run, and a note for each ``ppo`` cell skipped for lack of a model."""
+        """The cells to run, and a note for each cell skipped: a ``ppo`` one without a model, a scene the
+        scenario cannot have."""
         cells, skipped = [], []
         for scenario in self.scenarios:
+            scenes = [scene for scene in self.scenes if scene_config(scenario, scene) is not None]
+            skipped += [f"{scenario}/{scene}: its walkers are persons only" for scene in self.scenes
+                        if scene not in scenes]
             for policy in self.policies:
                 model = self.model_for(scenario) if policy == "ppo" else None
                 if policy == "ppo" and model is None:
                     skipped.append(f"{scenario}/ppo: no model (pass --model {scenario}=PATH)")
                     continue
-                cells += [Cell(scenario, policy, perception, model) for perception in self.perceptions]  # type: ignore[arg-type]
+                cells += [Cell(scenario, policy, perception, model, scene)  # type: ignore[arg-type]
+                          for scene in scenes for perception in self.perceptions]
         return cells, skipped
 
     def tasks(self) -> list[Task]:

@@ -198,3 +198,37 @@ def test_bench_navigation_command_writes_its_table(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "| crossing | straight | oracle | 2 |" in printed
     assert (tmp_path / "table.md").read_text() in printed
+
+
+def test_scenes_put_each_scenario_in_discs_or_persons_and_the_clean_or_the_realistic_lidar(tmp_path):
+    import gymnasium as gym
+
+    from agents.bench.navigation_cells import scene_config
+    from agents.catalogue import SCENARIO_IDS
+
+    assert scene_config("crossing", "default") == {}
+    for scenario, scene, walkers, param in (("crossing", "disc-clean", "discs", "walkers"),
+                                            ("crowdnav_circle", "person-realistic", "persons", "humans")):
+        env = gym.make(SCENARIO_IDS[scenario], **scene_config(scenario, scene))
+        assert env.unwrapped.config.lidar.model == scene.split("-")[1]
+        assert getattr(env.unwrapped.params, param) == walkers
+    assert scene_config("office_people", "disc-clean") is None
+    assert scene_config("office_people", "person-clean") == {"lidar": {"model": "clean"}}
+    cells, skipped = NavigationBenchConfig(scenarios=("office_people",), policies=("straight",),
+                                           scenes=("disc-clean", "person-clean"), episodes=1).cells()
+    assert {c.scene for c in cells} == {"person-clean"}
+    assert skipped == ["office_people/disc-clean: its walkers are persons only"]
+    with pytest.raises(ValueError, match="scenes must be one of"):
+        NavigationBenchConfig(scenes=("fog",))
+
+    config = NavigationBenchConfig(scenarios=("crossing",), policies=("straight",), perceptions=("oracle",),
+                                   scenes=("disc-clean", "person-realistic"), episodes=1, workers=1)
+    records, _ = run_benchmark(config, progress=False)
+    assert sorted(r["scene"] for r in records) == ["disc-clean", "person-realistic"]
+    rows = write_outputs(tmp_path, records, {}, plots=True)
+    assert [r["scene"] for r in rows] == ["disc-clean", "person-realistic"]
+    table = (tmp_path / "table.md").read_text()
+    assert "| crossing | disc-clean | straight | oracle | 1 |" in table
+    assert "| crossing | person-realistic | straight | oracle | 1 |" in table
+    with open(tmp_path / "episodes.csv") as handle:
+        assert sorted(row["scene"] for row in csv.DictReader(handle)) == ["disc-clean", "person-realistic"]
