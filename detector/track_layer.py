@@ -8,8 +8,8 @@ One scan at a time, :class:`TrackLayer`
    edge-on spaces them at their range (up to ``cluster_distance_max``); it
    keeps those of ``min_beams`` or more returns no wider than ``max_width``
    and over less than half a turn, and those of ``track_beams`` or more as
-   *weak* segments, which update confirmed tracks but start none (a far
-   leg seen by one beam);
+   *weak* segments (a far leg seen by one beam), which count only as one
+   leg of a pair and then update confirmed tracks but start none;
 2. places them in the world frame with the sensor's pose (``odom``, else
    ``map``);
 3. leaves out segments whose returns lie mostly in the static memory's

@@ -17,8 +17,8 @@
   fewer updates is deleted;
 - a track *moves* when its speed exceeds both ``min_speed`` and
   ``moving_sigmas`` standard deviations of its speed estimate; a walker's
-  track (one a measurement of a walker updated) keeps moving while it
-  exceeds ``min_speed`` and ``still_sigmas`` of them.
+  track (one that a measurement of a walker started or updated) keeps
+  moving while it exceeds ``min_speed`` and ``still_sigmas`` of them.
 """
 
 from __future__ import annotations
