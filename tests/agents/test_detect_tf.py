@@ -281,3 +281,31 @@ def test_a_cloud_in_an_optical_frame_gets_the_pose_of_the_camera_looking_along_i
     # told the cloud is not optical, the frame's own axes are kept
     plain = SensorPoses(tree, None, optical=False).at(cloud, TopicTally("sensor_msgs/msg/PointCloud2"))
     assert same_pose(plain["base_link"], (0.1, 0.2, yaw - math.pi / 2))
+
+
+def test_arrays_without_a_map_pose_are_not_fused_and_the_summary_counts_them() -> None:
+    from agents.cli.detect import DetectSummary, _fuse, _TopicRun
+    from detector import Bank, BankConfig, ConfidenceEnhancer
+    from detector.bag import BagTopic
+    from tests.scenes import driving_scene
+
+    n = 360
+    angles = -math.pi + 2 * math.pi / n * np.arange(n)
+    bank = Bank(BankConfig.lidar(bank_size=6), angle_min=-math.pi, angle_increment=2 * math.pi / n, n_points=n,
+                range_max=8.0)
+    run = _TopicRun(BagTopic("/front", "sensor_msgs/msg/LaserScan", 40), BankConfig.lidar(), {}, {})
+    enhancer = ConfidenceEnhancer(["/front", "/rear"])
+    fused = unfused = 0
+    for k, (t, ranges, pose, *_) in enumerate(driving_scene(angles, scans=40)):
+        poses = {"base_link": (0.0, 0.0, 0.0), "odom": pose} | ({} if 15 <= k < 25 else {"map": pose})  # a map gap
+        array = bank.add_scan(t, ranges, poses=poses)
+        if not len(array):
+            continue
+        if _fuse(enhancer, run, array) is None:
+            unfused += 1
+            assert "map" not in array.frames
+        else:
+            fused += 1
+    assert fused > 0 and unfused > 0 and run.tally.unfused == unfused
+    summary = DetectSummary(Path("two.bag"), {"/front": run.tally}, 0, 0, 0, 0, 0, 4.0, 1.0)
+    assert f"  {unfused} arrays without a map pose were not fused with the other topics" in summary.lines()
