@@ -10,6 +10,7 @@ for the handler.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -45,6 +46,19 @@ def _model(text: str) -> tuple[str, str]:
     return scenario_arg(scenario), path
 
 
+def _scenario_params(text: str) -> tuple[str, dict]:
+    scenario, sep, values = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected SCENARIO=JSON, got {text!r}")
+    try:
+        params = json.loads(values)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"{values!r} is not JSON: {error}") from None
+    if not isinstance(params, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object of scenario parameters, got {values!r}")
+    return scenario_arg(scenario), params
+
+
 def register_navigation(bench_subparsers: argparse._SubParsersAction) -> None:
     """Add ``navigation`` to the ``mof bench`` sub-commands."""
     parser = bench_subparsers.add_parser(
@@ -74,6 +88,10 @@ def register_navigation(bench_subparsers: argparse._SubParsersAction) -> None:
                              "and lidar, or with discs or persons on legs and the clean or the realistic lidar, "
                              "side by side in one table (a scenario whose walkers are persons only skips the "
                              "disc scenes; default: default)")
+    parser.add_argument("--scenario-params", dest="scenario_params", type=_scenario_params, action="append",
+                        default=[], metavar="SCENARIO=JSON",
+                        help="scenario parameters of one of the --scenarios, as gym.make's scenario_params "
+                             "(repeatable; e.g. crowdnav_circle='{\"n_humans\": 10}'; default: none)")
     parser.add_argument("--episodes", type=int, default=500, metavar="N",
                         help="test episodes per cell (default: %(default)s)")
     parser.add_argument("--seed-offset", type=int, default=0, metavar="N",
@@ -98,13 +116,16 @@ def register_navigation(bench_subparsers: argparse._SubParsersAction) -> None:
 def _config(args: argparse.Namespace) -> tuple[NavigationBenchConfig, list[str]]:
     """The benchmark ``args`` ask for, and warnings; a ValueError on bad input."""
     from agents.bench.navigation_runner import NavigationBenchConfig
+    from agents.envs import make_env
     from agents.policies.learned import checked_model
 
     config = NavigationBenchConfig(
         scenarios=args.scenarios, policies=args.policies, perceptions=args.perceptions, episodes=args.episodes,
         seed_offset=args.seed_offset, workers=args.workers, chunk=args.chunk, backend=args.backend,
-        models=dict(args.models), scenes=args.scenes,
+        models=dict(args.models), scenes=args.scenes, scenario_params=dict(args.scenario_params),
     )
+    for scenario, params in config.scenario_params.items():  # bad parameters fail here, naming the field
+        make_env(SCENARIO_IDS[scenario], "oracle", {"scenario_params": params}).close()
     if args.out.exists() and not args.out.is_dir():
         raise ValueError(f"--out {str(args.out)!r} is a file, not a directory")
     if config.models and "ppo" not in config.policies:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +24,8 @@ class Cell:
     """The learned model of a ``ppo`` cell."""
     scene: str = "default"
     """What walks and which lidar (:data:`agents.catalogue.NAVIGATION_SCENES`; ``default``: the scenario's own)."""
+    params: str = "{}"
+    """The scenario's ``scenario_params``, as a JSON object."""
 
     @property
     def key(self) -> tuple[str, str, str, str]:
@@ -58,8 +61,9 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     scene = scene_config(cell.scenario, cell.scene)
     if scene is None:
         raise ValueError(f"{cell.scenario} has no scene {cell.scene!r}")
+    settings = merged(scene, {"scenario_params": json.loads(cell.params)})
     env = make_env(SCENARIO_IDS[cell.scenario], cell.perception,
-                   merged(scene, policy_env_config(cell.policy, cell.scenario, cell.model_path)))
+                   merged(settings, policy_env_config(cell.policy, cell.scenario, cell.model_path)))
     try:
         policy = make_policy(cell.policy, cell.perception, cell.scenario, cell.model_path)
         records = [run_episode(env, policy, seed).to_dict() for seed in task.seeds]

@@ -7,6 +7,7 @@ cluster) run.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping, Sequence
@@ -38,6 +39,8 @@ class NavigationBenchConfig:
     """Learned model per scenario for ``ppo`` cells (the shipped models by default)."""
     scenes: tuple[str, ...] = ("default",)
     """What walks and which lidar, per scenario (:data:`agents.catalogue.NAVIGATION_SCENES`)."""
+    scenario_params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """``scenario_params`` per scenario (e.g. ``{"crowdnav_circle": {"n_humans": 10}}``)."""
 
     def __post_init__(self) -> None:
         for name, valid in (("scenarios", SCENARIO_IDS), ("policies", POLICY_NAMES), ("perceptions", PERCEPTIONS),
@@ -54,6 +57,10 @@ class NavigationBenchConfig:
         check_choice("backend", self.backend, BACKENDS)
         for scenario in self.models:
             check_choice("models scenario", scenario, list(SCENARIO_IDS))
+        for scenario, params in self.scenario_params.items():
+            check_choice("scenario_params scenario", scenario, list(self.scenarios))
+            if not isinstance(params, Mapping):
+                raise TypeError(f"scenario_params of {scenario} must be a mapping, got {type(params).__name__}")
 
     def model_for(self, scenario: str) -> str | None:
         """The ``ppo`` model of ``scenario``: given, shipped, or None when there is none."""
@@ -75,7 +82,8 @@ class NavigationBenchConfig:
                 if policy == "ppo" and model is None:
                     skipped.append(f"{scenario}/ppo: no model (pass --model {scenario}=PATH)")
                     continue
-                cells += [Cell(scenario, policy, perception, model, scene)  # type: ignore[arg-type]
+                params = json.dumps(dict(self.scenario_params.get(scenario, {})), sort_keys=True)
+                cells += [Cell(scenario, policy, perception, model, scene, params)  # type: ignore[arg-type]
                           for scene in scenes for perception in self.perceptions]
         return cells, skipped
 

@@ -232,3 +232,23 @@ def test_scenes_put_each_scenario_in_discs_or_persons_and_the_clean_or_the_reali
     assert "| crossing | person-realistic | straight | oracle | 1 |" in table
     with open(tmp_path / "episodes.csv") as handle:
         assert sorted(row["scene"] for row in csv.DictReader(handle)) == ["disc-clean", "person-realistic"]
+
+
+def test_scenario_params_reach_the_cells_and_bad_ones_are_named(tmp_path, capsys):
+    def clearances(params):
+        config = NavigationBenchConfig(scenarios=("crowdnav_circle",), policies=("straight",), perceptions=("oracle",),
+                                       episodes=2, workers=1, scenario_params=params)
+        return [r["min_clearance"] for r in run_benchmark(config, progress=False)[0]]
+
+    alone, crowded = clearances({"crowdnav_circle": {"n_humans": 1}}), clearances({})
+    assert alone != crowded and min(alone) >= min(crowded)  # one human leaves more room than five
+    with pytest.raises(ValueError, match="scenario_params scenario must be one of"):
+        NavigationBenchConfig(scenarios=("crossing",), scenario_params={"office": {}})
+    parser = argparse.ArgumentParser()
+    register_navigation(parser.add_subparsers())
+    args = parser.parse_args(["navigation", "--out", str(tmp_path), "--scenarios", "crowd", "--policies", "straight",
+                              "--scenario-params", 'crowd={"n_humanz": 3}', "--episodes", "1", "--no-progress"])
+    assert args.handler(args) == 2
+    assert "n_humanz" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parser.parse_args(["navigation", "--scenario-params", "crowd=[3]"])
