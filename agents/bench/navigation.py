@@ -10,7 +10,6 @@ for the handler.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import TYPE_CHECKING, Callable, Sequence
 
 from agents.catalogue import (BACKENDS, DEFAULT_POLICIES, DEFAULT_SCENARIOS, NAVIGATION_SCENES, PERCEPTIONS,
                               POLICY_NAMES, SCENARIO_ALIASES, SCENARIO_IDS)
-from agents.cli import scenario_arg
+from agents.cli import json_object_arg, scenario_arg
 
 if TYPE_CHECKING:
     from agents.bench.navigation_runner import NavigationBenchConfig
@@ -50,13 +49,7 @@ def _scenario_params(text: str) -> tuple[str, dict]:
     scenario, sep, values = text.partition("=")
     if not sep:
         raise argparse.ArgumentTypeError(f"expected SCENARIO=JSON, got {text!r}")
-    try:
-        params = json.loads(values)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"{values!r} is not JSON: {error}") from None
-    if not isinstance(params, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object of scenario parameters, got {values!r}")
-    return scenario_arg(scenario), params
+    return scenario_arg(scenario), json_object_arg(values)
 
 
 def register_navigation(bench_subparsers: argparse._SubParsersAction) -> None:

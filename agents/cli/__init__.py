@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
 USAGE_ERROR = 2
 """Exit status of a command given bad input (argparse's own, for a malformed command line)."""
@@ -44,6 +45,17 @@ def fail(command: str, error: Exception | str) -> int:
     message = " ".join(str(error).split())
     print(f"mof {command}: error: {message}", file=sys.stderr)
     return USAGE_ERROR
+
+
+def json_object_arg(text: str) -> dict[str, Any]:
+    """An argparse ``type``: a JSON object."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({error}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
+    return value
 
 
 def scenario_arg(text: str) -> str:

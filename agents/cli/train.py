@@ -8,21 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from agents.catalogue import ALGORITHMS, PERCEPTIONS, SCENARIO_ALIASES, SCENARIO_IDS
+from agents.cli import json_object_arg
 from agents.training.config import DEFAULTS, POLICY_NETS
 
 CONFIG_KEYS = ("algo", "env_id", "perception", "total_timesteps", "n_envs", "workers", "vector_env", "seed", "eval_freq", "eval_episodes",
                "checkpoint_freq", "tensorboard", "progress_bar", "hyperparams", "env_config", "residual", "policy_net")
 """TrainConfig fields the command line sets (over those of --config)."""
-
-
-def _json_mapping(text: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"not valid JSON ({error}): {text!r}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
-    return value
 
 
 def env_id(text: str) -> str:
@@ -81,10 +72,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "(default: off)")
     parser.add_argument("--no-progress", dest="progress_bar", action="store_const", const=False,
                         help="show no progress (default: a bar on a terminal, a line per tenth of the run otherwise)")
-    parser.add_argument("--hyperparams", type=_json_mapping, metavar="JSON",
+    parser.add_argument("--hyperparams", type=json_object_arg, metavar="JSON",
                         help='algorithm keywords as a JSON object, e.g. \'{"n_steps": 512}\' '
                              "(default: {}, Stable-Baselines3's defaults)")
-    parser.add_argument("--env-config", type=_json_mapping, metavar="JSON",
+    parser.add_argument("--env-config", type=json_object_arg, metavar="JSON",
                         help="gym.make keywords (EnvConfig fields) as a JSON object (default: {})")
     parser.add_argument("--residual", type=float, metavar="SCALE",
                         help="train a residual agent correcting the flow-field action by up to SCALE (0-2] of its "
