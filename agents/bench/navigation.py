@@ -89,12 +89,20 @@ def register_navigation(bench_subparsers: argparse._SubParsersAction) -> None:
                         help="test episodes per cell (default: %(default)s)")
     parser.add_argument("--seed-offset", type=int, default=0, metavar="N",
                         help="start this far into the test seed range (default: %(default)s)")
-    parser.add_argument("--workers", type=int, default=2, metavar="N", help="worker processes (default: %(default)s)")
+    parser.add_argument("--workers", type=int, default=2, metavar="N",
+                        help="worker processes, or the CPUs of the local Ray cluster that --backend ray starts when "
+                             "given no cluster (a cluster it connects to runs on all of its CPUs; "
+                             "default: %(default)s)")
     parser.add_argument("--chunk", type=int, default=25, metavar="N",
                         help="episodes per task sent to a worker (default: %(default)s)")
     parser.add_argument("--backend", choices=BACKENDS, default="process",
-                        help="process: a local process pool; ray: a Ray cluster (ray.init() connects to RAY_ADDRESS) "
+                        help="process: a local process pool; ray: Ray tasks spread over the nodes of the cluster "
+                             "at --ray-address, else at RAY_ADDRESS, else of a local one started for the run "
                              "(default: %(default)s)")
+    parser.add_argument("--ray-address", dest="ray_address", metavar="ADDRESS",
+                        help="the Ray cluster of --backend ray, as `ray start --head` printed it (HOST:PORT), or "
+                             "auto for the one this machine belongs to; every node needs this project installed "
+                             "(default: RAY_ADDRESS, else a local cluster of --workers CPUs)")
     parser.add_argument("--model", dest="models", type=_model, action="append", default=[], metavar="SCENARIO=PATH",
                         help="learned model for the ppo cells of SCENARIO (repeatable; default: the shipped ones)")
     parser.add_argument("--allow-env-mismatch", action="store_true",
@@ -115,6 +123,7 @@ def _config(args: argparse.Namespace) -> tuple[NavigationBenchConfig, list[str]]
     config = NavigationBenchConfig(
         scenarios=args.scenarios, policies=args.policies, perceptions=args.perceptions, episodes=args.episodes,
         seed_offset=args.seed_offset, workers=args.workers, chunk=args.chunk, backend=args.backend,
+        ray_address=args.ray_address,
         models=dict(args.models), scenes=args.scenes, scenario_params=dict(args.scenario_params),
     )
     for scenario, params in config.scenario_params.items():  # bad parameters fail here, naming the field
@@ -144,7 +153,10 @@ def run_command(args: argparse.Namespace) -> int:
     _, skipped = config.cells()
     for note in [*warnings, *(f"skipped {s}" for s in skipped)]:
         print(note, file=sys.stderr)
-    records, seconds = run_benchmark(config, progress=args.progress)
+    try:
+        records, seconds = run_benchmark(config, progress=args.progress)
+    except (ValueError, ConnectionError) as error:  # no Ray, no cluster at the address, a node without the project
+        return fail("bench navigation", error)
     meta = {"config": asdict(config), "wall_time_s": seconds, "skipped": skipped,
             "seeds": f"test seeds {test_seeds(1, config.seed_offset)[0]} .. +{config.episodes - 1}"}
     write_outputs(args.out, records, meta, plots=args.plots)

@@ -2,12 +2,16 @@
 
 Every cell runs the same test episodes (seeds from :func:`agents.seeds.test_seeds`),
 split into tasks of ``chunk`` episodes that worker processes (or a Ray
-cluster) run.
+cluster) run. On a Ray cluster of several machines every node that runs tasks
+needs this project installed, at the driver's version (checked before any task
+runs); its results equal the process backend's for the same tasks.
 """
 
 from __future__ import annotations
 
+import functools
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping, Sequence
@@ -35,6 +39,9 @@ class NavigationBenchConfig:
     chunk: int = 25
     """Episodes per task sent to a worker."""
     backend: str = "process"
+    ray_address: str | None = None
+    """The Ray cluster of the ``ray`` backend (``HOST:PORT``, ``auto``); None: ``RAY_ADDRESS``, else a local
+    cluster of ``workers`` CPUs started for the run."""
     models: Mapping[str, str] = field(default_factory=dict)
     """Learned model per scenario for ``ppo`` cells (the shipped models by default)."""
     scenes: tuple[str, ...] = ("default",)
@@ -55,6 +62,10 @@ class NavigationBenchConfig:
         check_int("workers", self.workers, 1, 1024)
         check_int("chunk", self.chunk, 1, 100_000)
         check_choice("backend", self.backend, BACKENDS)
+        if self.ray_address is not None and (not isinstance(self.ray_address, str) or not self.ray_address):
+            raise TypeError(f"ray_address must be a cluster address (HOST:PORT, auto), got {self.ray_address!r}")
+        if self.ray_address is not None and self.backend != "ray":
+            raise ValueError(f"ray_address is for the ray backend, not {self.backend!r}")
         for scenario in self.models:
             check_choice("models scenario", scenario, list(SCENARIO_IDS))
         for scenario, params in self.scenario_params.items():
@@ -106,17 +117,59 @@ def _run_processes(tasks: Sequence[Task], workers: int) -> Iterator[list[dict[st
             yield future.result()
 
 
-def _run_ray(tasks: Sequence[Task], workers: int) -> Iterator[list[dict[str, Any]]]:
-    """Run the tasks as Ray tasks: on the cluster ``ray.init()`` finds (RAY_ADDRESS), else on a local one."""
+DISTRIBUTION = "moving-objects-flow"
+"""The distribution every Ray node that runs tasks must have installed."""
+
+
+def _check_nodes(ray: Any) -> None:
+    """A ValueError unless every live node with CPUs has :data:`DISTRIBUTION` installed at the driver's version."""
+    from importlib.metadata import version
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    nodes = [node for node in ray.nodes() if node["Alive"] and node["Resources"].get("CPU", 0) > 0]
+    if not nodes:
+        raise ValueError("the Ray cluster has no live node with a CPU to run the benchmark's tasks on")
+    probe = ray.remote(num_cpus=0, max_retries=0)(version)  # a standard-library function: any node can load it
+    found = [probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(node["NodeID"], soft=False))
+             .remote(DISTRIBUTION) for node in nodes]
+    expected = version(DISTRIBUTION)
+    for node, result in zip(nodes, found):
+        try:
+            installed = ray.get(result)
+        except ray.exceptions.RayTaskError:
+            installed = None
+        if installed != expected:
+            raise ValueError(f"Ray node {node['NodeManagerAddress']} has {DISTRIBUTION} {installed or 'not installed'}"
+                             f", the driver {expected}: install the driver's version on every node "
+                             f"(pip install '{DISTRIBUTION}[sim,rl,cluster]')")
+
+
+def _connect_ray(ray: Any, address: str | None, workers: int) -> bool:
+    """Connect to the cluster at ``address``, or start a local one of ``workers`` CPUs; whether this run started
+    the connection (and so ends it)."""
+    if ray.is_initialized():
+        return False
+    if address:
+        ray.init(address=address, log_to_driver=False)  # the cluster's CPUs, not ``workers``
+    else:
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    return True
+
+
+def _run_ray(tasks: Sequence[Task], workers: int, address: str | None = None) -> Iterator[list[dict[str, Any]]]:
+    """Run the tasks as Ray tasks spread over the nodes: on the cluster at ``address`` (else ``RAY_ADDRESS``),
+    else on a local one of ``workers`` CPUs. It ends only what it began: its connection to a cluster, or the
+    local cluster it started."""
     try:
         import ray
     except ImportError:
-        raise ValueError("--backend ray needs Ray: pip install ray") from None
-    started = not ray.is_initialized()
-    if started:
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        raise ValueError("--backend ray needs Ray: pip install 'moving-objects-flow[cluster]'") from None
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    started = _connect_ray(ray, address, workers)
     try:
-        remote = ray.remote(run_task)
+        if address:
+            _check_nodes(ray)
+        remote = ray.remote(run_task).options(scheduling_strategy="SPREAD")
         pending = [remote.remote(task) for task in tasks]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
@@ -126,12 +179,19 @@ def _run_ray(tasks: Sequence[Task], workers: int) -> Iterator[list[dict[str, Any
             ray.shutdown()
 
 
+def _backend(config: NavigationBenchConfig) -> Callable[[Sequence[Task], int], Iterator[list[dict[str, Any]]]]:
+    """The runner of ``config.backend``."""
+    if config.backend == "ray":
+        return functools.partial(_run_ray, address=config.ray_address)
+    return _run_processes
+
+
 def run_benchmark(config: NavigationBenchConfig, progress: bool = True,
                   runner: Callable[[Sequence[Task], int], Iterator[list[dict[str, Any]]]] | None = None
                   ) -> tuple[list[dict[str, Any]], float]:
     """All episode records of ``config`` and the wall time (s); ``runner`` overrides the backend's."""
     tasks = config.tasks()
-    run = runner or (_run_ray if config.backend == "ray" else _run_processes)
+    run = runner or _backend(config)
     records: list[dict[str, Any]] = []
     start = time.perf_counter()
     with Progress(sum(len(t.seeds) for t in tasks), "episode", "navigation benchmark", enabled=progress) as bar:
@@ -141,4 +201,4 @@ def run_benchmark(config: NavigationBenchConfig, progress: bool = True,
     return records, time.perf_counter() - start
 
 
-__all__ = ["NavigationBenchConfig", "run_benchmark"]
+__all__ = ["DISTRIBUTION", "NavigationBenchConfig", "run_benchmark"]
