@@ -354,7 +354,7 @@ class Bank:
         if not keep.any():
             return self._empty(stamp, names, transform_ok)
         world_poses = (newest.poses.get(world), oldest.poses.get(world)) if world else (None, None)
-        table = track_rows(tracks, keep, layer.measured, layer.widths(tracks), r, self.geometry, layer.directions,
+        table = track_rows(tracks, keep, layer.measured, tracks.widths, r, self.geometry, layer.directions,
                            world_poses,
                            stamp - oldest.stamp, newest.pose_rows(new_index), oldest.pose_rows(old_index))
         covariances = {

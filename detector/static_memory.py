@@ -17,7 +17,6 @@ was last hit), so a scan costs in proportion to its returns, not to the grid.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,9 +35,10 @@ class StaticMemory:
         self.cells = int(round(config.extent / config.resolution))
         self._evidence = np.zeros((self.cells, self.cells))
         self._last = np.full((self.cells, self.cells), -np.inf)
-        self._origin: np.ndarray | None = None  # the world cell (ix, iy) that is the grid's cell (0, 0)
+        self._origin: tuple[int, int] | None = None  # the world cell (ix, iy) that is the grid's cell (0, 0)
         self._stamp: float | None = None
         self._rate = 10.0
+        self._threshold = config.threshold(self._rate)
 
     def update(self, stamp: float, sensor: tuple[float, float], points: np.ndarray) -> None:
         """Add one scan's returns ``points`` (N, 2), in the world frame, seen from ``sensor`` (x, y) at ``stamp``."""
@@ -47,8 +47,9 @@ class StaticMemory:
             if stamp <= self._stamp:
                 raise ValueError(f"stamp {stamp} is not after the previous one ({self._stamp})")
             self._rate = 0.9 * self._rate + 0.1 / (stamp - self._stamp)
+            self._threshold = self.config.threshold(self._rate)
         self._stamp = float(stamp)
-        self._follow(np.asarray(sensor, dtype=float))
+        self._follow(float(sensor[0]), float(sensor[1]))
         hit = _hit if COMPILED else _hit_arrays
         hit(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
             self._stamp, self.config.fade)
@@ -65,7 +66,7 @@ class StaticMemory:
             return out
         static = _static if COMPILED else _static_arrays
         static(self._evidence, self._last, points, self._origin[0], self._origin[1], self.config.resolution,
-               self._stamp, self.config.fade, self.config.threshold(self._rate) - 1e-9, out)
+               self._stamp, self.config.fade, self._threshold - 1e-9, out)
         return out
 
     def segment_is_static(self, points: np.ndarray) -> bool:
@@ -74,18 +75,19 @@ class StaticMemory:
         return bool(mask.size and mask.mean() >= self.config.static_share)
 
     # ------------------------------------------------------------ internals
-    def _follow(self, sensor: np.ndarray) -> None:
-        """Keep the sensor within the middle half of the grid, moving the grid in whole cells."""
-        cell = np.floor(sensor / self.config.resolution).astype(np.int64)
+    def _follow(self, x: float, y: float) -> None:
+        """Keep the sensor at (x, y) within the middle half of the grid, moving the grid in whole cells."""
+        resolution, half = self.config.resolution, self.cells // 2
+        cell = (math.floor(x / resolution), math.floor(y / resolution))
         if self._origin is None:
-            self._origin = cell - self.cells // 2
+            self._origin = (cell[0] - half, cell[1] - half)
             return
-        offset = cell - (self._origin + self.cells // 2)
-        if np.all(np.abs(offset) <= self.cells // 4):
+        offset = (cell[0] - (self._origin[0] + half), cell[1] - (self._origin[1] + half))
+        if abs(offset[0]) <= self.cells // 4 and abs(offset[1]) <= self.cells // 4:
             return
         self._evidence = _shifted(self._evidence, offset, 0.0)
         self._last = _shifted(self._last, offset, -np.inf)
-        self._origin = self._origin + offset
+        self._origin = (self._origin[0] + offset[0], self._origin[1] + offset[1])
 
 
 @njit
@@ -158,11 +160,11 @@ def _cells(points: np.ndarray, x0: int, y0: int, resolution: float) -> tuple[np.
     return cells[:, 0] - x0, cells[:, 1] - y0
 
 
-def _shifted(grid: np.ndarray, shift: np.ndarray, fill: float) -> np.ndarray:
+def _shifted(grid: np.ndarray, shift: tuple[int, int], fill: float) -> np.ndarray:
     """The grid seen from an origin ``shift`` cells on: cell (i, j) becomes old (i + dx, j + dy)."""
     out = np.full_like(grid, fill)
     n = grid.shape[0]
-    dx, dy = int(shift[0]), int(shift[1])
+    dx, dy = shift
     if abs(dx) >= n or abs(dy) >= n:
         return out
     src_x, dst_x = slice(max(dx, 0), n + min(dx, 0)), slice(max(-dx, 0), n + min(-dx, 0))

@@ -114,7 +114,10 @@ class TrackLayerConfig:
     cluster_distance_max: float = 0.4
     """... up to this (m)."""
     min_beams: int = 2
-    """Segments of fewer returns start no track ..."""
+    """Segments of fewer returns start no track, ..."""
+    min_object_width: float | None = None
+    """... but where an object this wide (m) spans fewer beams (far away), as many returns as it spans do,
+    as one leg of a pair (``None``: ``min_beams`` at every range) ..."""
     track_beams: int = 1
     """... but, with this many or more, update the confirmed tracks they meet (a far leg between two beams)."""
     max_width: float = 0.8
@@ -158,6 +161,8 @@ class TrackLayerConfig:
         check_number("track_layer.cluster_distance_max", self.cluster_distance_max, self.cluster_distance, 10.0)
         check_int("track_layer.min_beams", self.min_beams, 1, 10_000)
         check_int("track_layer.track_beams", self.track_beams, 1, self.min_beams)
+        if self.min_object_width is not None:
+            check_number("track_layer.min_object_width", self.min_object_width, 0.0, 100.0, low_open=True)
         check_number("track_layer.max_width", self.max_width, 0.0, 100.0, low_open=True)
         check_bool("track_layer.pair_legs", self.pair_legs)
         check_number("track_layer.leg_width", self.leg_width, 0.0, self.max_width, low_open=True)

@@ -341,29 +341,47 @@ def gate_costs_arrays(
 
 
 @njit
-def kalman_update(x: np.ndarray, p: np.ndarray, tracks: np.ndarray, z: np.ndarray, r: np.ndarray,
-                  tau: np.ndarray) -> None:
-    """Kalman updates, in place, of ``tracks`` by their measurements (H = [I, tau I]; Joseph form)."""
-    h = np.zeros((2, 4))
-    for i in range(tracks.shape[0]):
-        t = tracks[i]
-        h[0, 0] = h[1, 1] = 1.0
-        h[0, 2] = h[1, 3] = tau[i]
-        pt = p[t].copy()
-        ph = pt @ h.T  # (4, 2)
-        s = h @ ph + r[i]
-        det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
-        inverse = np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
-        gain = ph @ inverse
-        innovation = z[i] - h @ x[t]
-        x[t] += gain @ innovation
-        joseph = np.eye(4) - gain @ h
-        p[t] = joseph @ pt @ joseph.T + gain @ r[i] @ gain.T
+def kalman_update_one(x: np.ndarray, p: np.ndarray, t: int, z: np.ndarray, r: np.ndarray, tau: float) -> None:
+    """The Kalman update, in place, of track ``t`` by a measurement ``z`` (2,) of covariance ``r`` taken ``tau``
+    after the stamp (H = [I, tau I]; Joseph form), in scalar loops (numba would hand each small matrix
+    product to BLAS, at a cost of its own)."""
+    pt = p[t].copy()
+    ph = np.empty((4, 2))  # P H^T
+    for i in range(4):
+        for j in range(2):
+            ph[i, j] = pt[i, j] + tau * pt[i, j + 2]
+    s00, s01 = ph[0, 0] + tau * ph[2, 0] + r[0, 0], ph[0, 1] + tau * ph[2, 1] + r[0, 1]
+    s10, s11 = ph[1, 0] + tau * ph[3, 0] + r[1, 0], ph[1, 1] + tau * ph[3, 1] + r[1, 1]
+    det = s00 * s11 - s01 * s10
+    gain = np.empty((4, 2))
+    for i in range(4):
+        gain[i, 0] = (ph[i, 0] * s11 - ph[i, 1] * s10) / det
+        gain[i, 1] = (ph[i, 1] * s00 - ph[i, 0] * s01) / det
+    y0, y1 = z[0] - (x[t, 0] + tau * x[t, 2]), z[1] - (x[t, 1] + tau * x[t, 3])
+    for i in range(4):
+        x[t, i] += gain[i, 0] * y0 + gain[i, 1] * y1
+    joseph = np.eye(4)  # I - K H
+    for i in range(4):
+        for j in range(2):
+            joseph[i, j] -= gain[i, j]
+            joseph[i, j + 2] -= gain[i, j] * tau
+    jp = np.zeros((4, 4))
+    for i in range(4):
+        for m in range(4):
+            for n in range(4):
+                jp[i, n] += joseph[i, m] * pt[m, n]
+    for i in range(4):
+        kr0, kr1 = gain[i, 0] * r[0, 0] + gain[i, 1] * r[1, 0], gain[i, 0] * r[0, 1] + gain[i, 1] * r[1, 1]
+        for k in range(4):
+            jpj = 0.0
+            for n in range(4):
+                jpj += jp[i, n] * joseph[k, n]
+            p[t, i, k] = jpj + (kr0 * gain[k, 0] + kr1 * gain[k, 1])
 
 
 def kalman_update_arrays(x: np.ndarray, p: np.ndarray, tracks: np.ndarray, z: np.ndarray, r: np.ndarray,
                          tau: np.ndarray) -> None:
-    """:func:`kalman_update` with whole-array operations."""
+    """:func:`kalman_update_one` of each of ``tracks`` by its measurement, with whole-array operations."""
     pt = p[tracks]
     h = observation(tau)
     ht = h.transpose(0, 2, 1)
@@ -462,19 +480,19 @@ def _beam_of(bearing: float, angle_min: float, increment: float, n: int, sees_36
 @njit
 def measurements(
     centres: np.ndarray, widths: np.ndarray, ends: np.ndarray, closest: np.ndarray, ranges: np.ndarray,
-    directions: np.ndarray, along: np.ndarray, strong: np.ndarray, legs_paired: bool, leg_width: float,
-    pair_distance: float, person_noise: float, leg_noise: float, object_noise: float,
+    directions: np.ndarray, along: np.ndarray, strong: np.ndarray, lone: np.ndarray, legs_paired: bool,
+    leg_width: float, pair_distance: float, person_noise: float, leg_noise: float, object_noise: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The track layer's measurements of a scan's segments in one call: positions, noise, legs, beams, closest,
-    widths and starts of :class:`detector.track_layer.Measurements`, pairs of legs first (see its
-    ``_pair_legs``, the whole-array twin)."""
+    widths and starts of :class:`detector.track_layer.Measurements`: one per pair of legs (the closest pairs
+    first), then one per segment left over that is ``strong`` and may pass ``lone``."""
     count, n = centres.shape[0], ranges.shape[0]
     is_leg = np.zeros(count, dtype=np.bool_)
     if legs_paired:
         for j in range(count):
             is_leg[j] = widths[j] <= leg_width
     first, second = pair_legs(centres, np.nonzero(is_leg)[0], pair_distance)
-    alone = strong.copy()  # a weak segment counts only as one of a pair of legs
+    alone = strong & lone  # a weak segment counts only as one of a pair of legs
     for p in range(first.shape[0]):
         alone[first[p]] = alone[second[p]] = False
     single = np.nonzero(alone)[0]
@@ -508,6 +526,40 @@ def measurements(
         beams[p, 0], beams[p, 1] = ends[j, 0], ends[j, 1]
         near[p], width[p], starts[p] = closest[j], widths[j], strong[j]
     return positions, noise, legs, beams, near, width, starts
+
+
+def measurements_arrays(
+    centres: np.ndarray, widths: np.ndarray, ends: np.ndarray, closest: np.ndarray, ranges: np.ndarray,
+    directions: np.ndarray, along: np.ndarray, strong: np.ndarray, lone: np.ndarray, legs_paired: bool,
+    leg_width: float, pair_distance: float, person_noise: float, leg_noise: float, object_noise: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`measurements` with whole-array operations."""
+    n = ranges.shape[0]
+    is_leg = widths <= leg_width if legs_paired else np.zeros(len(widths), dtype=bool)
+    first, second = pair_legs_arrays(centres, np.flatnonzero(is_leg), pair_distance)
+    alone = np.ones(len(centres), dtype=bool)
+    alone[first], alone[second] = False, False
+    single = np.flatnonzero(alone & strong & lone)  # a weak segment counts only as one of a pair of legs
+    # a pair runs from the leg met first to the other, the shorter way round the scan
+    swap = (ends[second, 0] - ends[first, 0]) % n > (ends[first, 0] - ends[second, 0]) % n
+    a, b = np.where(swap, second, first), np.where(swap, first, second)
+    pair_beams = np.stack((ends[a, 0], ends[b, 1]), axis=1)
+    nearer = np.where(ranges[closest[a]] <= ranges[closest[b]], closest[a], closest[b])
+    span = ranges[pair_beams[:, 1], None] * directions[pair_beams[:, 1]] - (
+        ranges[pair_beams[:, 0], None] * directions[pair_beams[:, 0]])
+    leg = is_leg[single]
+    sigma = np.concatenate((np.full(len(a), person_noise), np.where(leg, leg_noise, object_noise)))
+    noise = (sigma**2)[:, None, None] * np.eye(2)
+    noise[len(a):] += along[single]
+    return (
+        np.concatenate((0.5 * (centres[a] + centres[b]), centres[single])),
+        noise,
+        np.concatenate((np.full(len(a), 2), leg.astype(np.int64))),
+        np.concatenate((pair_beams, ends[single])),
+        np.concatenate((nearer, closest[single])),
+        np.concatenate((np.hypot(span[:, 0], span[:, 1]), widths[single])),
+        np.concatenate((strong[a] | strong[b], strong[single])),
+    )
 
 
 @njit
@@ -604,6 +656,9 @@ def speeds_arrays(x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return speed, np.sqrt(np.einsum("ti,tij,tj->t", direction, p[:, 2:, 2:], direction))
 
 
-__all__ = ["gate_costs", "gate_costs_arrays", "inverse2", "kalman_update", "kalman_update_arrays", "measurements", "observation",
-           "pair_legs", "pair_legs_arrays", "predict", "predict_arrays", "report_rows", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays",
-           "shapes", "shapes_arrays", "speeds", "speeds_arrays", "survivors", "survivors_arrays"]
+__all__ = [
+    "gate_costs", "gate_costs_arrays", "inverse2", "kalman_update_arrays", "kalman_update_one", "measurements",
+    "measurements_arrays", "observation", "pair_legs", "pair_legs_arrays", "predict", "predict_arrays",
+    "report_rows", "scan_returns", "scan_returns_arrays", "segments", "segments_arrays", "shapes", "shapes_arrays",
+    "speeds", "speeds_arrays", "survivors", "survivors_arrays",
+]

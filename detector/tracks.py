@@ -30,7 +30,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.special import ndtr
 
-from detector import track_kernels as tk
+from detector import tracker_kernels as tkk
 from detector.compile import COMPILED
 from detector.track_config import TrackConfig
 
@@ -63,19 +63,29 @@ class TrackArray:
     """(T,) int64: index of the measurement that updated the track in this scan, -1 when it coasted."""
     hits: np.ndarray
     """(T,) int64: updates so far."""
+    widths: np.ndarray
+    """(T,) the width of the measurement that last updated (or started) each track, m."""
+    walkers: np.ndarray
+    """(T,) bool: a measurement of a walker started or updated the track."""
 
     def __len__(self) -> int:
         return int(self.ids.shape[0])
 
 
 class Tracker:
-    """Tracks of objects in one world frame; see the module's docstring."""
+    """Tracks of objects in one world frame; see the module's docstring.
+
+    The tracks live in the first ``len(self)`` rows of buffers that grow as
+    needed, in the order of their ids; a scan's step is the two calls of
+    :mod:`detector.tracker_kernels` around the global assignment.
+    """
 
     def __init__(self, config: TrackConfig = TrackConfig()) -> None:
         if not isinstance(config, TrackConfig):
             raise TypeError(f"config must be a TrackConfig, got {type(config).__name__}")
         self.config = config
         self.stamp: float | None = None
+        self._count = 0
         self._next_id = 0
         self._x = np.zeros((0, STATE))
         self._p = np.zeros((0, STATE, STATE))
@@ -84,21 +94,28 @@ class Tracker:
         self._last_seen = np.zeros(0)
         self._moving = np.zeros(0, dtype=bool)
         self._walker = np.zeros(0, dtype=bool)
+        self._width = np.zeros(0)
+        self._reserve(16)
+        c = config
+        self._settings = tuple(float(v) for v in (
+            c.initial_speed, c.max_coast, c.tentative_coast, c.merge_distance, c.merge_speed, c.min_speed,
+            c.moving_sigmas, c.still_sigmas))
 
     def __len__(self) -> int:
-        return int(self._ids.shape[0])
+        return self._count
 
     def moving_at(self, stamp: float, also: np.ndarray | None = None) -> np.ndarray:
         """Where the tracks that moved at the last update (and those ``also`` selects, a mask over the last
         update's tracks) are at ``stamp`` (M, 2), at constant velocity."""
         if self.stamp is None:
             return np.zeros((0, 2))
-        x = self._x[self._moving if also is None else self._moving | also]
+        moving = self._moving[:self._count]
+        x = self._x[:self._count][moving if also is None else moving | also]
         return x[:, :2] + x[:, 2:] * (stamp - self.stamp)
 
     def update(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None = None,
                delays: np.ndarray | None = None, starts: np.ndarray | None = None,
-               walkers: np.ndarray | None = None) -> TrackArray:
+               walkers: np.ndarray | None = None, widths: np.ndarray | None = None) -> TrackArray:
         """Predict every track to ``stamp``, pair them with the measured ``positions`` (K, 2) and update.
 
         ``noise``: each measurement's position standard deviation (K,), m, or
@@ -109,43 +126,48 @@ class Tracker:
         when no track takes them (K,) bool; the others update only confirmed
         tracks; None: all. ``walkers``: which measurements are of walkers (K,)
         bool, whose tracks keep moving down to ``still_sigmas``; None: none.
-        The tracks report their states at ``stamp``.
+        ``widths``: each measurement's width (K,), m, which its track reports
+        until it is updated again; None: 0. The tracks report their states at
+        ``stamp``.
         """
         stamp, z, r = self._checked(stamp, positions, noise)
-        tau = np.zeros(len(z)) if delays is None else np.asarray(delays, dtype=float).reshape(-1)
-        if tau.shape != (len(z),) or not np.isfinite(tau).all():
-            raise ValueError(f"delays must be {len(z)} finite times (s), got {delays!r}")
-        may_start = np.ones(len(z), dtype=bool) if starts is None else np.asarray(starts)
-        if may_start.shape != (len(z),) or may_start.dtype != bool:
-            raise ValueError(f"starts must be {len(z)} booleans, got {starts!r}")
-        walking = np.zeros(len(z), dtype=bool) if walkers is None else np.asarray(walkers)
-        if walking.shape != (len(z),) or walking.dtype != bool:
-            raise ValueError(f"walkers must be {len(z)} booleans, got {walkers!r}")
-        if self.stamp is not None:
-            self._predict(stamp - self.stamp)
+        k = len(z)
+        tau = _reals("delays", delays, k, "finite times (s)")
+        seen_widths = _reals("widths", widths, k, "finite widths (m)")
+        may_start = _booleans("starts", starts, k, True)
+        walking = _booleans("walkers", walkers, k, False)
+        count, c = self._count, self.config
+        self._reserve(count + k)
+        costs = tkk.predicted_costs if COMPILED else tkk.predicted_costs_arrays
+        cost = costs(self._x, self._p, count, 0.0 if self.stamp is None else stamp - self.stamp,
+                     c.acceleration_noise, z, r, tau, c.gate, c.max_gate_distance, self._hits, c.confirm_hits,
+                     may_start)
         self.stamp = stamp
-        tracks, paired = self._assign(z, r, tau, may_start)
-        measurement = np.full(len(self), -1, dtype=np.int64)
-        if len(tracks):
-            self._correct(tracks, z[paired], r[paired], tau[paired])
-            measurement[tracks] = paired
-            self._walker[tracks] |= walking[paired]
-        self._hits[measurement >= 0] += 1
-        self._last_seen[measurement >= 0] = stamp
-        left = may_start.copy()
-        left[paired] = False
-        unpaired = np.flatnonzero(left)
-        measurement = np.concatenate((measurement, unpaired))
-        self._start(z[unpaired], r[unpaired], stamp, walking[unpaired])
-        keep = self._survivors(stamp)
-        self._x, self._p, self._ids = self._x[keep], self._p[keep], self._ids[keep]
-        self._hits, self._last_seen, self._moving = self._hits[keep], self._last_seen[keep], self._moving[keep]
-        self._walker = self._walker[keep]
-        return self._report(measurement[keep])
+        rows, cols = linear_sum_assignment(cost) if cost.size else (_NONE, _NONE)
+        step = tkk.tracker_step if COMPILED else tkk.tracker_step_arrays
+        self._count, self._next_id, floats, ints, flags = step(
+            self._x, self._p, self._ids, self._hits, self._last_seen, self._moving, self._walker, self._width,
+            count, self._next_id, rows, cols, cost, z, r, tau, may_start, walking, seen_widths, stamp,
+            c.confirm_hits, self._settings,
+        )
+        return _track_array(stamp, floats, ints, flags)
 
     # ------------------------------------------------------------ internals
+    def _reserve(self, rows: int) -> None:
+        """Room for ``rows`` tracks in the buffers (at least doubling them), keeping the tracks they hold."""
+        capacity = self._x.shape[0]
+        if rows <= capacity:
+            return
+        size = max(rows, 2 * capacity)
+        for name in _BUFFERS:
+            old = getattr(self, name)
+            buffer = np.zeros((size, *old.shape[1:]), dtype=old.dtype)
+            buffer[:self._count] = old[:self._count]
+            setattr(self, name, buffer)
+
     def _checked(self, stamp: float, positions: np.ndarray, noise: np.ndarray | None
                  ) -> tuple[float, np.ndarray, np.ndarray]:
+        """The stamp as a float, the positions (K, 2) and their covariances (K, 2, 2), or the error."""
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float, np.floating, np.integer)):
             raise TypeError(f"stamp must be a number (s), got {stamp!r}")
         stamp = float(stamp)
@@ -156,92 +178,65 @@ class Tracker:
         z = np.asarray(positions, dtype=float)
         if z.ndim != 2 or z.shape[1] != 2:
             raise ValueError(f"positions must have shape (K, 2), got {z.shape}")
-        if not np.isfinite(z).all():
-            raise ValueError("positions must be finite")
-        if noise is None:
-            return stamp, z, np.full(len(z), self.config.measurement_noise**2)[:, None, None] * np.eye(2)
-        r = np.asarray(noise, dtype=float)
-        if r.shape == (len(z),):
-            if not (np.isfinite(r).all() and (r > 0).all()):
-                raise ValueError(f"noise must be {len(z)} positive finite standard deviations, got {noise!r}")
-            return stamp, z, (r**2)[:, None, None] * np.eye(2)
-        if r.shape != (len(z), 2, 2) or not np.isfinite(r).all():
-            raise ValueError(f"noise must be {len(z)} standard deviations or ({len(z)}, 2, 2) covariances, "
-                             f"got shape {r.shape}")
-        # symmetric, and both eigenvalues positive: a positive diagonal entry and determinant
-        scale = np.abs(r[:, 0, 0]) + np.abs(r[:, 1, 1])
-        if not ((np.abs(r[:, 0, 1] - r[:, 1, 0]) <= 1e-12 * scale).all() and (r[:, 0, 0] > 0).all()
-                and (r[:, 0, 0] * r[:, 1, 1] > r[:, 0, 1] ** 2).all()):
-            raise ValueError("noise covariances must be symmetric and positive definite")
+        r = self._covariances(z, noise)
+        problem = (tkk.measurement_problem if COMPILED else tkk.measurement_problem_arrays)(z, r)
+        if problem:
+            raise ValueError(_PROBLEMS[problem])
         return stamp, z, r
 
-    def _predict(self, dt: float) -> None:
-        """x <- F x, P <- F P F^T + Q for F = [[I, dt I], [0, I]] and white-noise acceleration Q."""
-        (tk.predict if COMPILED else tk.predict_arrays)(self._x, self._p, dt, self.config.acceleration_noise)
+    def _covariances(self, z: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
+        """The covariances (K, 2, 2) that ``noise`` gives the positions ``z`` (K, 2), checked but for being
+        finite, symmetric and positive definite."""
+        k = len(z)
+        if noise is None:
+            return np.full(k, self.config.measurement_noise**2)[:, None, None] * np.eye(2)
+        r = np.asarray(noise, dtype=float)
+        if r.shape == (k,):
+            if np.isfinite(z).all() and not (np.isfinite(r).all() and (r > 0).all()):
+                raise ValueError(f"noise must be {k} positive finite standard deviations, got {noise!r}")
+            return (r**2)[:, None, None] * np.eye(2)
+        if r.shape != (k, 2, 2):
+            raise ValueError(f"noise must be {k} standard deviations or ({k}, 2, 2) covariances, got shape {r.shape}")
+        return r
 
-    def _assign(self, z: np.ndarray, r: np.ndarray, tau: np.ndarray, may_start: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
-        """Gated global assignment of measurements to tracks: the paired tracks and their measurements.
-        A measurement that may not start a track updates only a confirmed one."""
-        none = np.zeros(0, dtype=np.int64)
-        if len(self) == 0 or len(z) == 0:
-            return none, none
-        # each measurement sees a track where it is ``tau`` after the stamp: H = [I, tau I]
-        costs = tk.gate_costs if COMPILED else tk.gate_costs_arrays
-        m2 = costs(self._x, self._p, z, r, tau, self.config.gate, self.config.max_gate_distance)
-        allowed = np.isfinite(m2)
-        allowed[np.ix_(self._hits < self.config.confirm_hits, ~may_start)] = False
-        if not allowed.any():
-            return none, none
-        cost = np.where(allowed, m2, 1e9)
-        rows, cols = linear_sum_assignment(cost)
-        good = allowed[rows, cols]
-        return rows[good].astype(np.int64), cols[good].astype(np.int64)
 
-    def _correct(self, tracks: np.ndarray, z: np.ndarray, r: np.ndarray, tau: np.ndarray) -> None:
-        """Kalman updates of ``tracks`` by their measurements, taken ``tau`` after the stamp (Joseph form)."""
-        (tk.kalman_update if COMPILED else tk.kalman_update_arrays)(self._x, self._p, tracks, z, r, tau)
+def _reals(name: str, values: np.ndarray | None, k: int, what: str) -> np.ndarray:
+    """``values`` as ``k`` finite floats (zeros when None); a ``ValueError`` naming ``name`` otherwise."""
+    if values is None:
+        return np.zeros(k)
+    out = np.asarray(values, dtype=float).reshape(-1)
+    if out.shape != (k,) or not np.isfinite(out).all():
+        raise ValueError(f"{name} must be {k} {what}, got {values!r}")
+    return out
 
-    def _start(self, z: np.ndarray, r: np.ndarray, stamp: float, walkers: np.ndarray) -> None:
-        n = len(z)
-        x = np.zeros((n, STATE))
-        x[:, :2] = z
-        p = np.zeros((n, STATE, STATE))
-        p[:, :2, :2] = r
-        p[:, 2, 2] = p[:, 3, 3] = self.config.initial_speed**2
-        self._x = np.concatenate((self._x, x))
-        self._p = np.concatenate((self._p, p))
-        self._ids = np.concatenate((self._ids, np.arange(self._next_id, self._next_id + n, dtype=np.int64)))
-        self._next_id += n
-        self._hits = np.concatenate((self._hits, np.ones(n, dtype=np.int64)))
-        self._last_seen = np.concatenate((self._last_seen, np.full(n, stamp)))
-        self._moving = np.concatenate((self._moving, np.zeros(n, dtype=bool)))
-        self._walker = np.concatenate((self._walker, walkers))
 
-    def _survivors(self, stamp: float) -> np.ndarray:
-        """Tracks seen recently enough, and not a weaker duplicate of another: within ``merge_distance`` of
-        a living track with more updates (the older on a tie) moving alike (velocities within ``merge_speed``)."""
-        c = self.config
-        return (tk.survivors if COMPILED else tk.survivors_arrays)(
-            self._x, self._hits, self._ids, stamp - self._last_seen, c.confirm_hits, c.max_coast, c.tentative_coast,
-            c.merge_distance, c.merge_speed,
-        )
+def _booleans(name: str, values: np.ndarray | None, k: int, default: bool) -> np.ndarray:
+    """``values`` as ``k`` booleans (all ``default`` when None); a ``ValueError`` naming ``name`` otherwise."""
+    if values is None:
+        return np.full(k, default)
+    out = np.asarray(values)
+    if out.shape != (k,) or out.dtype != bool:
+        raise ValueError(f"{name} must be {k} booleans, got {values!r}")
+    return out
 
-    def _report(self, measurement: np.ndarray) -> TrackArray:
-        velocity_cov = self._p[:, 2:, 2:]
-        velocities = self._x[:, 2:]
-        speed, sigma = (tk.speeds if COMPILED else tk.speeds_arrays)(self._x, self._p)
-        confirmed = self._hits >= self.config.confirm_hits
-        c = self.config
-        sigmas = np.where(self._moving & self._walker, c.still_sigmas, c.moving_sigmas)
-        moving = confirmed & (speed > c.min_speed) & (speed > sigmas * sigma)
-        self._moving = moving
-        return TrackArray(
-            stamp=float(self.stamp), ids=self._ids.copy(), positions=self._x[:, :2].copy(),
-            velocities=velocities.copy(), position_covariances=self._p[:, :2, :2].copy(),
-            velocity_covariances=velocity_cov.copy(), speed_sigmas=sigma, confirmed=confirmed, moving=moving,
-            measurement=measurement, hits=self._hits.copy(),
-        )
+
+def _track_array(stamp: float, floats: np.ndarray, ints: np.ndarray, flags: np.ndarray) -> TrackArray:
+    """The TrackArray whose columns are those of :func:`detector.tracker_kernels.tracker_step`'s tables."""
+    t = len(floats)
+    return TrackArray(
+        stamp=stamp, ids=ints[:, 0], positions=floats[:, 0:2], velocities=floats[:, 2:4],
+        position_covariances=floats[:, 4:8].reshape(t, 2, 2), velocity_covariances=floats[:, 8:12].reshape(t, 2, 2),
+        speed_sigmas=floats[:, 12], confirmed=flags[:, 0], moving=flags[:, 1], measurement=ints[:, 1],
+        hits=ints[:, 2], widths=floats[:, 13], walkers=flags[:, 2],
+    )
+
+
+_PROBLEMS = {1: "positions must be finite", 2: "noise covariances must be finite",
+             3: "noise covariances must be symmetric and positive definite"}
+"""The messages of :func:`detector.tracker_kernels.measurement_problem`'s answers."""
+_NONE = np.zeros(0, dtype=np.int64)
+_BUFFERS = ("_x", "_p", "_ids", "_hits", "_last_seen", "_moving", "_walker", "_width")
+"""The tracker's buffers, a row per track."""
 
 
 def moving_confidence(tracks: TrackArray, min_speed: float) -> np.ndarray:

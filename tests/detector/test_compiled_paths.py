@@ -371,25 +371,39 @@ def test_the_compiled_report_rows_match_the_array_version(monkeypatch, poses):
 
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled measurements need numba")
-def test_the_compiled_measurements_match_the_array_version(monkeypatch):
-    from detector import track_kernels
-    from tests.detector.test_track_layer import tracker, walk
+@pytest.mark.parametrize("moving_sensor", [False, True], ids=["still sensor", "driving and turning"])
+def test_the_measurement_kernels_match_their_array_versions(monkeypatch, moving_sensor):
+    from detector import measurement_kernels as mk
+    from detector.track_layer import TrackLayer, TrackLayerConfig
+    from tests.detector.test_track_layer import walk
 
-    layer, compiled_measurements, compared = tracker(), track_kernels.measurements, []
+    calls: dict[str, int] = {}
 
-    def both(centres, widths, ends, closest, ranges, directions, along, strong, *settings):
-        compiled = compiled_measurements(centres, widths, ends, closest, ranges, directions, along, strong, *settings)
-        arrays = layer._pair_legs(centres, widths, ends, closest, ranges, along, strong)
-        for name, value in zip(("positions", "noise", "legs", "beams", "closest", "widths", "starts"), compiled):
-            expected = getattr(arrays, name)
-            assert value.shape == expected.shape and np.allclose(value, expected, atol=1e-12), name
-        compared.append((arrays.legs == 2).sum())
-        return compiled
+    def both(name):
+        compiled, arrays = getattr(mk, name), getattr(mk, f"{name}_arrays")
 
-    monkeypatch.setattr(track_kernels, "measurements", both)
-    for t, truth, sensor, ranges in walk(steps=40, drop=0.3):
-        layer.add_scan(t, ranges, sensor)
-    assert len(compared) == 40 and sum(compared) > 20  # pairs of legs among them
+        def run(*args):
+            got, expected = compiled(*args), arrays(*args)
+            for value, want in zip(got, expected):
+                assert value.shape == want.shape and np.allclose(value, want, atol=1e-12, rtol=0.0), name
+            calls[name] = calls.get(name, 0) + 1
+            if name == "measured":
+                calls["pairs"] = calls.get("pairs", 0) + int((got[2] == 2).sum())
+            else:
+                calls["guarded"] = calls.get("guarded", 0) + int(got[13].sum())
+            return got
+        return run
+
+    for name in ("candidates", "measured"):
+        monkeypatch.setattr(mk, name, both(name))
+    # guarded segments, the static memory and far legs that start only as a pair all take part
+    layer = TrackLayer(TrackLayerConfig(min_object_width=0.12, moving_guard=0.4), angle_min=-math.pi,
+                       angle_increment=2 * math.pi / 720, n_points=720, range_min=0.1, range_max=8.0)
+    sensor = (lambda t: (-2.0 + 0.5 * t, -0.5, 0.3 * t)) if moving_sensor else (lambda t: (-2.0, -0.5, 0.0))
+    for t, truth, pose, ranges in walk(steps=40, drop=0.3, sensor_at=sensor):
+        layer.add_scan(t, ranges, pose, time_increment=1e-4 if moving_sensor else 0.0)
+    assert calls["candidates"] == calls["measured"] == 40
+    assert calls["pairs"] > 20 and calls["guarded"] > 20  # pairs of legs, and segments the memory leaves alone
 
 
 @settings(max_examples=40, deadline=None)
@@ -411,3 +425,65 @@ def test_the_tracks_bookkeeping_loops_match_their_array_versions(seed, count):
     unseen = rng.uniform(0, 0.5, count)
     args = (x, hits, ids, unseen, 5, 0.4, 0.15, 1.5, 1.5)
     assert np.array_equal(tk.survivors(*args), tk.survivors_arrays(*args))
+
+
+def _tracker_buffers(rng, count: int, k: int) -> dict:
+    """A tracker's buffers holding ``count`` tracks (ids in order), with room for ``k`` more."""
+    size = count + k
+    root = rng.normal(0, 0.2, (size, 4, 4))
+    return dict(
+        x=np.column_stack((rng.uniform(-2, 2, (size, 2)), rng.normal(0, 1, (size, 2)))),
+        p=root @ root.transpose(0, 2, 1) + 0.01 * np.eye(4), ids=np.cumsum(rng.integers(1, 3, size)),
+        hits=rng.integers(1, 8, size), last_seen=rng.uniform(0.0, 1.0, size), moving=rng.random(size) < 0.5,
+        walker=rng.random(size) < 0.5, width=rng.uniform(0.0, 0.5, size),
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 10), st.integers(0, 8))
+def test_the_tracker_step_kernels_match_their_array_versions(seed, count, k):
+    from scipy.optimize import linear_sum_assignment
+
+    from detector import tracker_kernels as tkk
+
+    rng = np.random.default_rng(seed)
+    buffers = _tracker_buffers(rng, count, k)
+    near = buffers["x"][rng.integers(0, max(count, 1), k), :2] if count else rng.uniform(-2, 2, (k, 2))
+    z = near + rng.normal(0.0, 0.1, (k, 2))
+    root = rng.normal(0, 0.1, (k, 2, 2))
+    r = root @ root.transpose(0, 2, 1) + 0.003 * np.eye(2)
+    tau, may_start = rng.uniform(0.0, 0.05, k), rng.random(k) < 0.7
+    measured = (z, r, tau)
+    compiled, arrays = ({name: b.copy() for name, b in buffers.items()} for _ in range(2))
+    costs = [f(c["x"], c["p"], count, 0.1, 0.35, *measured, 3.0, 1.0, c["hits"], 5, may_start)
+             for f, c in ((tkk.predicted_costs, compiled), (tkk.predicted_costs_arrays, arrays))]
+    assert np.allclose(costs[0], costs[1], rtol=0.0, atol=1e-9)
+    rows, cols = linear_sum_assignment(costs[0]) if costs[0].size else (np.zeros(0, np.int64),) * 2
+    walking, widths = rng.random(k) < 0.5, rng.uniform(0.05, 0.5, k)
+    next_id = int(buffers["ids"][count - 1]) + 1 if count else 0
+    step = (count, next_id, rows.astype(np.int64), cols.astype(np.int64), costs[0], *measured, may_start, walking,
+            widths, 1.05, 5, (0.8, 0.4, 0.15, 0.6, 0.5, 0.15, 1.0, 0.5))
+    (kept, next_id, floats, ints, flags), expected = (f(*c.values(), *step) for f, c in (
+        (tkk.tracker_step, compiled), (tkk.tracker_step_arrays, arrays)))
+    assert (kept, next_id) == expected[:2] and floats.shape == (kept, tkk.FLOATS)
+    assert np.allclose(floats, expected[2], rtol=0.0, atol=1e-9)
+    assert np.array_equal(ints, expected[3]) and np.array_equal(flags, expected[4])
+    for name in buffers:
+        assert np.allclose(compiled[name][:kept], arrays[name][:kept], rtol=0.0, atol=1e-9), name
+    assert np.array_equal(ints[:, 0], compiled["ids"][:kept]) and np.all(np.diff(ints[:, 0]) > 0)  # ids in order
+
+
+def test_the_measurement_checks_match_their_array_version():
+    from detector import tracker_kernels as tkk
+
+    rng = np.random.default_rng(4)
+    z, r = rng.normal(0, 1, (5, 2)), np.tile(np.diag([0.04, 0.01]), (5, 1, 1))
+    cases = {0: (z, r)}
+    bad_z, not_finite, skew, negative = z.copy(), r.copy(), r.copy(), r.copy()
+    bad_z[2, 1], not_finite[1, 0, 1], skew[3, 0, 1], negative[4, 1, 1] = np.nan, np.inf, 0.005, -0.01
+    cases.update({1: (bad_z, r), 2: (z, not_finite), 3: (z, skew)})
+    for expected, (positions, covariances) in cases.items():
+        assert tkk.measurement_problem(positions, covariances) == expected
+        assert tkk.measurement_problem_arrays(positions, covariances) == expected
+    assert tkk.measurement_problem(z, negative) == tkk.measurement_problem_arrays(z, negative) == 3
+    assert tkk.measurement_problem(np.zeros((0, 2)), np.zeros((0, 2, 2))) == 0

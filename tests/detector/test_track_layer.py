@@ -97,11 +97,12 @@ def test_legs_are_paired_into_persons():
 
 def _far_walker_found(track_beams: int, steps: int = 80) -> float:
     """Share of scans (after two seconds) in which a walker 4.8-5.6 m from a 360-beam lidar has a moving
-    track within 0.5 m: at that range each leg falls between beams or gives one return."""
+    track within 0.5 m: at that range each leg falls between beams or gives one return, which, without
+    ``min_object_width``, starts no track."""
     n = 360
     angles = -math.pi + 2 * math.pi / n * np.arange(n)
-    layer = TrackLayer(TrackLayerConfig(track_beams=track_beams), angle_min=-math.pi, angle_increment=2 * math.pi / n,
-                       n_points=n, range_min=0.1, range_max=8.0)
+    layer = TrackLayer(TrackLayerConfig(track_beams=track_beams, min_object_width=None), angle_min=-math.pi,
+                       angle_increment=2 * math.pi / n, n_points=n, range_min=0.1, range_max=8.0)
     start, velocity = np.array([[-3.0, 4.8]]), np.array([[1.0, 0.0]])
     gait, rng, found = Gait(GaitConfig(), start, np.zeros(1)), np.random.default_rng(0), 0
     for k in range(steps):
@@ -118,6 +119,33 @@ def _far_walker_found(track_beams: int, steps: int = 80) -> float:
 def test_legs_of_one_return_keep_a_far_walker_tracked():
     assert _far_walker_found(track_beams=1) >= 0.95
     assert _far_walker_found(track_beams=2) <= 0.75  # without them the track is lost between scans of two
+
+
+def _two_return_legs(min_object_width: float | None) -> tuple[bool, bool, bool]:
+    """On a 360-beam lidar (1 degree: an object 0.12 m wide spans 1.4 beams at 5 m, 6.9 at 1 m), with
+    ``min_beams`` 3, legs of two returns each: whether a pair 5 m away starts a track, whether a lone one
+    5 m away is measured at all, and whether a pair 1 m away starts a track."""
+    n = 360
+    layer = TrackLayer(TrackLayerConfig(min_beams=3, min_object_width=min_object_width, static=None),
+                       angle_min=-math.pi, angle_increment=2 * math.pi / n, n_points=n, range_min=0.1, range_max=8.0)
+    ranges = np.full(n, np.inf)
+    ranges[[90, 91, 94, 95]], ranges[[92, 93]] = 5.0, 7.0  # a pair of legs at (0, -5), the background between
+    ranges[[180, 181]] = 5.0  # a lone leg at (5, 0)
+    ranges[[270, 271, 274, 275]], ranges[[272, 273]] = 1.0, 3.0  # a pair at (0, 1)
+    measured = layer.measure(0.0, ranges)
+
+    def near(x: float, y: float) -> np.ndarray:
+        return np.hypot(measured.positions[:, 0] - x, measured.positions[:, 1] - y) < 0.4
+
+    far_pair, near_pair = near(0.0, -5.0) & (measured.legs == 2), near(0.0, 1.0) & (measured.legs == 2)
+    assert far_pair.sum() == 1 and near_pair.sum() == 1
+    return bool(measured.starts[far_pair][0]), bool(near(5.0, 0.0).any()), bool(measured.starts[near_pair][0])
+
+
+def test_min_object_width_lets_far_legs_of_few_returns_start_a_track_as_a_pair():
+    assert _two_return_legs(None) == (False, False, False)  # min_beams at every range
+    assert _two_return_legs(0.12) == (True, False, False)  # two beams span 0.12 m at 5 m, not at 1 m; alone: no
+    assert _two_return_legs(0.3) == (False, False, False)  # 3.4 beams at 5 m: still min_beams
 
 
 def test_a_wall_broken_by_dropouts_becomes_static_and_is_not_measured():

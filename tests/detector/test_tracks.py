@@ -2,7 +2,10 @@
 
 import numpy as np
 import pytest
+from scipy.optimize import linear_sum_assignment
 
+from detector import track_kernels as tk
+from detector import tracks
 from detector.tracks import TrackConfig, Tracker
 
 DT = 0.1
@@ -189,3 +192,97 @@ def test_measurements_that_may_not_start_tracks_only_update_confirmed_ones():
 def test_still_sigmas_above_moving_sigmas_is_refused():
     with pytest.raises(ValueError, match="tracks.still_sigmas"):
         TrackConfig(moving_sigmas=1.0, still_sigmas=1.5)
+
+
+class ReferenceTracker:
+    """The tracker's rules in whole-array steps on arrays that grow and shrink each scan: the oracle for
+    :class:`Tracker`'s buffers and compiled steps."""
+
+    def __init__(self, config: TrackConfig) -> None:
+        self.c, self.stamp, self.next_id = config, None, 0
+        self.x, self.p, self.last_seen, self.width = np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros(0), np.zeros(0)
+        self.ids, self.hits = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        self.moving, self.walker = np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
+
+    def update(self, stamp, z, r, tau, starts, walkers, widths) -> dict:
+        c = self.c
+        if self.stamp is not None:
+            tk.predict_arrays(self.x, self.p, stamp - self.stamp, c.acceleration_noise)
+        self.stamp = stamp
+        tracks, paired = self._assign(z, r, tau, starts)
+        if len(tracks):
+            tk.kalman_update_arrays(self.x, self.p, tracks, z[paired], r[paired], tau[paired])
+        measurement = np.full(len(self.x), -1, dtype=np.int64)
+        measurement[tracks] = paired
+        self.walker[tracks] |= walkers[paired]
+        self.width[tracks], self.hits[tracks], self.last_seen[tracks] = widths[paired], self.hits[tracks] + 1, stamp
+        new = np.setdiff1d(np.flatnonzero(starts), paired)
+        p = np.zeros((len(new), 4, 4))
+        p[:, :2, :2], p[:, 2, 2], p[:, 3, 3] = r[new], c.initial_speed**2, c.initial_speed**2
+        columns = dict(x=np.column_stack((z[new], np.zeros((len(new), 2)))), p=p,
+                       ids=np.arange(self.next_id, self.next_id + len(new)), hits=np.ones(len(new), dtype=np.int64),
+                       last_seen=np.full(len(new), stamp), moving=np.zeros(len(new), dtype=bool),
+                       walker=walkers[new], width=widths[new])
+        self.next_id += len(new)
+        measurement = np.concatenate((measurement, new))
+        for name, rows in columns.items():
+            setattr(self, name, np.concatenate((getattr(self, name), rows)))
+        keep = tk.survivors_arrays(self.x, self.hits, self.ids, stamp - self.last_seen, c.confirm_hits, c.max_coast,
+                                   c.tentative_coast, c.merge_distance, c.merge_speed)
+        for name in columns:
+            setattr(self, name, getattr(self, name)[keep])
+        speed, sigma = tk.speeds_arrays(self.x, self.p)
+        confirmed = self.hits >= c.confirm_hits
+        sigmas = np.where(self.moving & self.walker, c.still_sigmas, c.moving_sigmas)
+        self.moving = confirmed & (speed > c.min_speed) & (speed > sigmas * sigma)
+        return dict(ids=self.ids, positions=self.x[:, :2], velocities=self.x[:, 2:],
+                    position_covariances=self.p[:, :2, :2], velocity_covariances=self.p[:, 2:, 2:], speed_sigmas=sigma,
+                    confirmed=confirmed, moving=self.moving, measurement=measurement[keep], hits=self.hits,
+                    widths=self.width, walkers=self.walker)
+
+    def _assign(self, z, r, tau, starts):
+        none = np.zeros(0, dtype=np.int64)
+        if not len(self.x) or not len(z):
+            return none, none
+        m2 = tk.gate_costs_arrays(self.x, self.p, z, r, tau, self.c.gate, self.c.max_gate_distance)
+        allowed = np.isfinite(m2)
+        allowed[np.ix_(self.hits < self.c.confirm_hits, ~starts)] = False
+        rows, cols = linear_sum_assignment(np.where(allowed, m2, 1e9))
+        good = allowed[rows, cols]
+        return rows[good], cols[good]
+
+
+def _busy_scene(steps: int = 80, seed: int = 11):
+    """Per scan: stamp, positions, covariances, delays, starts, walkers, widths of walkers crossing, stopping,
+    a person's two legs, clutter that comes and goes and missed measurements."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(-3.0, 3.0, (6, 2))
+    velocity = rng.uniform(-1.2, 1.2, (6, 2))
+    velocity[5] = 0.0
+    for k in range(steps):
+        t = 0.09 * k + rng.uniform(0.0, 0.01)
+        truth = start + velocity * min(t, 4.0 if k % 2 else 6.0)
+        truth = np.vstack((truth, truth[0] + (0.4, 0.1), rng.uniform(-4.0, 4.0, (rng.integers(0, 4), 2))))
+        seen = rng.random(len(truth)) > 0.15
+        z = truth[seen] + rng.normal(0.0, 0.03, (seen.sum(), 2))
+        root = rng.normal(0.0, 0.08, (len(z), 2, 2))
+        r = root @ root.transpose(0, 2, 1) + 0.002 * np.eye(2)
+        yield (t, z, r, rng.uniform(0.0, 0.05, len(z)), rng.random(len(z)) > 0.2, rng.random(len(z)) > 0.5,
+               rng.uniform(0.05, 0.6, len(z)))
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["kernels", "whole-array twins"])
+def test_the_tracker_gives_the_reference_tracks_scan_after_scan(monkeypatch, compiled):
+    monkeypatch.setattr(tracks, "COMPILED", compiled)
+    config = TrackConfig(confirm_hits=3)
+    tracker, reference, ids, moved = Tracker(config), ReferenceTracker(config), set(), 0
+    for t, z, r, tau, starts, walkers, widths in _busy_scene():
+        out = tracker.update(t, z, r, tau, starts, walkers, widths)
+        expected = reference.update(t, z, r, tau, starts, walkers, widths)
+        for name, value in expected.items():
+            got = getattr(out, name)
+            assert got.shape == value.shape and got.dtype == value.dtype, name
+            assert np.allclose(got, value, rtol=0.0, atol=1e-9), name
+        ids |= set(out.ids.tolist())
+        moved += int(out.moving.sum())
+    assert len(ids) > 2 * len(out) and moved > 50  # tracks came and went; many moved
