@@ -9,6 +9,7 @@ loading gymnasium, torch or the simulator:
 - :func:`run_episode`, :class:`EpisodeRecord` (``agents.episodes``): one measured episode;
 - :class:`TrainConfig` (``agents.training.config``), :func:`train` (``agents.training.runs``): PPO / SAC
   training runs;
+- :class:`SweepConfig`, :func:`prepare_sweep` (``agents.training.sweep``): hyperparameter sweeps;
 - :class:`NavigationBenchConfig`, :func:`run_benchmark` (``agents.bench.navigation_runner``): the benchmark.
 """
 
@@ -27,6 +28,8 @@ _HOMES = {
     "EpisodeRecord": "agents.episodes",
     "TrainConfig": "agents.training.config",
     "train": "agents.training.runs",
+    "SweepConfig": "agents.training.sweep",
+    "prepare_sweep": "agents.training.sweep",
     "NavigationBenchConfig": "agents.bench.navigation_runner",
     "run_benchmark": "agents.bench.navigation_runner",
 }

@@ -2,16 +2,14 @@
 
 Every cell runs the same test episodes (seeds from :func:`agents.seeds.test_seeds`),
 split into tasks of ``chunk`` episodes that worker processes (or a Ray
-cluster) run. On a Ray cluster of several machines every node that runs tasks
-needs this project installed, at the driver's version (checked before any task
-runs); its results equal the process backend's for the same tasks.
+cluster, :mod:`agents.cluster`) run; the Ray backend's results equal the
+process backend's for the same tasks.
 """
 
 from __future__ import annotations
 
 import functools
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping, Sequence
@@ -20,6 +18,7 @@ from agents.catalogue import (BACKENDS, DEFAULT_POLICIES, DEFAULT_SCENARIOS, NAV
                               POLICY_NAMES, SCENARIO_IDS)
 from agents.policies.learned import SHIPPED_MODELS
 from agents.bench.navigation_cells import Cell, Task, run_task, scene_config
+from agents.cluster import ray_cluster
 from agents.seeds import test_seeds
 from agents.training.progress import Progress
 from detector.validation import check_choice, check_int
@@ -117,66 +116,14 @@ def _run_processes(tasks: Sequence[Task], workers: int) -> Iterator[list[dict[st
             yield future.result()
 
 
-DISTRIBUTION = "moving-objects-flow"
-"""The distribution every Ray node that runs tasks must have installed."""
-
-
-def _check_nodes(ray: Any) -> None:
-    """A ValueError unless every live node with CPUs has :data:`DISTRIBUTION` installed at the driver's version."""
-    from importlib.metadata import version
-    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
-
-    nodes = [node for node in ray.nodes() if node["Alive"] and node["Resources"].get("CPU", 0) > 0]
-    if not nodes:
-        raise ValueError("the Ray cluster has no live node with a CPU to run the benchmark's tasks on")
-    probe = ray.remote(num_cpus=0, max_retries=0)(version)  # a standard-library function: any node can load it
-    found = [probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(node["NodeID"], soft=False))
-             .remote(DISTRIBUTION) for node in nodes]
-    expected = version(DISTRIBUTION)
-    for node, result in zip(nodes, found):
-        try:
-            installed = ray.get(result)
-        except ray.exceptions.RayTaskError:
-            installed = None
-        if installed != expected:
-            raise ValueError(f"Ray node {node['NodeManagerAddress']} has {DISTRIBUTION} {installed or 'not installed'}"
-                             f", the driver {expected}: install the driver's version on every node "
-                             f"(pip install '{DISTRIBUTION}[sim,rl,cluster]')")
-
-
-def _connect_ray(ray: Any, address: str | None, workers: int) -> bool:
-    """Connect to the cluster at ``address``, or start a local one of ``workers`` CPUs; whether this run started
-    the connection (and so ends it)."""
-    if ray.is_initialized():
-        return False
-    if address:
-        ray.init(address=address, log_to_driver=False)  # the cluster's CPUs, not ``workers``
-    else:
-        ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    return True
-
-
 def _run_ray(tasks: Sequence[Task], workers: int, address: str | None = None) -> Iterator[list[dict[str, Any]]]:
-    """Run the tasks as Ray tasks spread over the nodes: on the cluster at ``address`` (else ``RAY_ADDRESS``),
-    else on a local one of ``workers`` CPUs. It ends only what it began: its connection to a cluster, or the
-    local cluster it started."""
-    try:
-        import ray
-    except ImportError:
-        raise ValueError("--backend ray needs Ray: pip install 'moving-objects-flow[cluster]'") from None
-    address = address or os.environ.get("RAY_ADDRESS") or None
-    started = _connect_ray(ray, address, workers)
-    try:
-        if address:
-            _check_nodes(ray)
+    """Run the tasks as Ray tasks spread over the nodes of :func:`agents.cluster.ray_cluster`'s cluster."""
+    with ray_cluster(address, workers) as ray:
         remote = ray.remote(run_task).options(scheduling_strategy="SPREAD")
         pending = [remote.remote(task) for task in tasks]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             yield ray.get(done[0])
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def _backend(config: NavigationBenchConfig) -> Callable[[Sequence[Task], int], Iterator[list[dict[str, Any]]]]:
@@ -201,4 +148,4 @@ def run_benchmark(config: NavigationBenchConfig, progress: bool = True,
     return records, time.perf_counter() - start
 
 
-__all__ = ["DISTRIBUTION", "NavigationBenchConfig", "run_benchmark"]
+__all__ = ["NavigationBenchConfig", "run_benchmark"]

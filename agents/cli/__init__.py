@@ -22,7 +22,7 @@ USAGE_ERROR = 2
 
 SUBCOMMAND_MODULES = (
     "agents.cli.demo", "agents.cli.detect", "agents.cli.bench", "agents.cli.train",
-    "agents.cli.eval",
+    "agents.cli.sweep", "agents.cli.eval",
 )
 """Modules that each add one ``mof`` subcommand, in the order ``mof --help`` lists them."""
 

@@ -88,7 +88,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def _config_file(path: Path) -> dict[str, Any]:
+def config_file(path: Path) -> dict[str, Any]:
     """The TrainConfig fields of a JSON file: a run's config.json or a plain object of fields."""
     try:
         data = json.loads(path.read_text())
@@ -102,7 +102,7 @@ def _config_file(path: Path) -> dict[str, Any]:
 
 def config_values(args: argparse.Namespace) -> dict[str, Any]:
     """TrainConfig fields from --config with the command line's options over them."""
-    values = _config_file(args.config) if args.config is not None else {}
+    values = config_file(args.config) if args.config is not None else {}
     values.update({k: getattr(args, k) for k in CONFIG_KEYS if getattr(args, k) is not None})
     return values
 
@@ -130,4 +130,4 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["CONFIG_KEYS", "config_values", "env_id", "register", "run"]
+__all__ = ["CONFIG_KEYS", "config_file", "config_values", "env_id", "register", "run"]

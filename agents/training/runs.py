@@ -199,10 +199,14 @@ def build_model(config: TrainConfig, vec_env: VecEnv, tensorboard_dir: Path | No
     """A fresh PPO or SAC model for ``vec_env``; bad ``hyperparams`` raise a ValueError naming them.
 
     ``max_objects``: the object rows the attention extractor reads (read from
-    a fresh env when None).
+    a fresh env when None). Torch runs on ``torch_threads`` threads from here
+    on, so that the initial weights, as the training, do not depend on the
+    machine's cores or on ``OMP_NUM_THREADS`` (a Ray task's, say).
     """
+    import torch
     from stable_baselines3.common.logger import Logger
 
+    torch.set_num_threads(config.torch_threads)
     check_hyperparams(config.algo, config.hyperparams)
     log = str(tensorboard_dir) if tensorboard_dir is not None else None
     kwargs = algorithm_kwargs(config, max_objects)
@@ -304,8 +308,6 @@ class Trainer:
 
     def train(self, out_dir: Path) -> TrainResult:
         """Train, and save the model and exact config into ``out_dir`` (created); closes the environments."""
-        import torch
-
         out_dir = Path(out_dir)
         config = self.config
         try:
@@ -317,7 +319,6 @@ class Trainer:
 
                 self.model.set_logger(configure(str(out_dir / "tensorboard" / f"{config.algo.upper()}_1"),
                                                 ["tensorboard"]))
-            torch.set_num_threads(config.torch_threads)
             start = time.perf_counter()
             self.model.learn(config.total_timesteps, callback=_callbacks(config, out_dir, self.timesteps))
             seconds = time.perf_counter() - start

@@ -1,5 +1,6 @@
-"""``mof bench navigation --backend ray`` on a real local cluster of two nodes, reached as a user reaches one:
-through ``RAY_ADDRESS``. Its episodes equal the process backend's, and the cluster outlives the run."""
+"""``mof bench navigation --backend ray`` and sweeps on a real local cluster of two nodes, reached as a user
+reaches one: through ``RAY_ADDRESS`` or the address. Its episodes and trials equal those run locally, and the
+cluster outlives the run."""
 
 from __future__ import annotations
 
@@ -83,3 +84,25 @@ def test_ray_address_is_for_the_ray_backend():
         NavigationBenchConfig(ray_address="auto")
     with pytest.raises(TypeError, match="ray_address must be a cluster address"):
         NavigationBenchConfig(backend="ray", ray_address="")
+
+
+def test_a_sweep_on_the_cluster_at_ray_address_gives_the_trials_of_one_run_in_process(cluster, tmp_path):
+    import ray
+
+    pytest.importorskip("optuna", reason="sweeps need Optuna (pip install optuna)")
+    from agents.training.sweep import Sweep, SweepConfig, run_trial
+
+    base = {"env_id": "mof_env/Crossing-v0", "perception": "oracle", "total_timesteps": 64, "n_envs": 1,
+            "eval_freq": 0, "hyperparams": {"n_steps": 64, "batch_size": 32, "n_epochs": 1},
+            "env_config": {"time_limit": 2.0}}
+    space = {"hyperparams.learning_rate": {"log_uniform": [1e-4, 1e-2]}, "hyperparams.gamma": {"uniform": [0.9, 0.99]}}
+    config = SweepConfig(space=space, base=base, trials=3, parallel=2, eval_episodes=1, backend="ray",
+                         ray_address=cluster.address)
+    on_cluster = Sweep(config).run(tmp_path / "ray")
+    in_process = Sweep(config).run(tmp_path / "local", runner=lambda configs, episodes: (
+        run_trial(c, episodes) for c in configs))
+    kept = ("trial", "values", "success", "reward", "timesteps", "train_config")
+    assert [{k: r[k] for k in kept} for r in on_cluster] == [{k: r[k] for k in kept} for r in in_process]
+    assert all((tmp_path / "ray" / f"trial_{r['trial']:03d}" / "model.zip").stat().st_size > 0 for r in on_cluster)
+    assert not ray.is_initialized()
+    assert cluster.head_node.remaining_processes_alive()

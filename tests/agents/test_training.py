@@ -11,7 +11,7 @@ from agents.cli import main
 from agents.envs import make_env
 from agents.episodes import run_episode
 from agents.policies.learned import SHIPPED_MODELS, StableBaselinesPolicy, model_algo
-from agents.training.runs import FixedSeeds, TrainConfig, make_vec_env, train
+from agents.training.runs import FixedSeeds, TrainConfig, build_model, make_vec_env, train
 
 SHORT_EPISODES = {"time_limit": 2.0}
 TINY_PPO = {"n_steps": 128, "batch_size": 64, "n_epochs": 2}
@@ -34,6 +34,22 @@ def test_bad_hyperparams_are_reported_as_such_before_anything_is_written(tmp_pat
     with pytest.raises(ValueError, match="bad hyperparams for PPO"):
         train(config.replace(hyperparams={"batch_size": "big"}), tmp_path / "bad_value")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_models_initial_weights_do_not_depend_on_the_threads_torch_had_before():
+    torch = pytest.importorskip("torch")
+    config = TrainConfig(n_envs=1, perception="oracle", eval_freq=0, checkpoint_freq=0, progress_bar=False,
+                         hyperparams=TINY_PPO)
+    weights = []
+    for threads in (1, 4):
+        torch.set_num_threads(threads)
+        vec_env = make_vec_env(config)
+        try:
+            weights.append([p.detach().clone() for p in build_model(config, vec_env, None).policy.parameters()])
+        finally:
+            vec_env.close()
+        assert torch.get_num_threads() == config.torch_threads
+    assert all(torch.equal(a, b) for a, b in zip(*weights))
 
 
 def test_fixed_seeds_repeat_the_same_episodes():
