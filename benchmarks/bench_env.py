@@ -10,7 +10,8 @@ Prints three tables (medians over repeats, all measured in this run):
    detector in the loop, against the targets, for a rotating lidar (no
    target), and for persons on legs with the realistic lidar, whose target
    is 0.75 of the first row's speed in the same run (also measured as the
-   median ratio of runs taken in turns); each step broken down into
+   median ratio of runs taken in turns), after untimed steps of every
+   setup; each step broken down into
    physics, lidar, camera, detector, observation and the rest;
 3. the throughput of 2 processes through ``AsyncVectorEnv``, with the full
    and the compact ``info``.
@@ -52,6 +53,8 @@ SETUPS: dict[str, tuple[dict[str, Any], float | None]] = {
     "persons, realistic lidar": (PERSONS, None),
 }
 PARTS = ("physics", "lidar", "camera", "detector", "observation")
+WARM_UP_STEPS = 200
+"""Untimed steps of every setup before the first timed one."""
 
 
 def _env(extra: dict[str, Any]) -> MovingObstaclesEnv:
@@ -206,6 +209,8 @@ def main() -> None:
     header = "   " + f"{'setup':<26} {'steps/s':>8} {'target':>7} {'ratio':>6}" + "".join(f" {p:>11}" for p in PARTS + ("other",))
     print(header)
     print("   " + " " * 50 + "  (us per step)")
+    for extra, _ in SETUPS.values():  # compiled loops load on first use: no row's timing pays for it
+        _run_steps(_env(extra), WARM_UP_STEPS)
     first_rate = None
     for name, (extra, target) in SETUPS.items():
         rates = []
