@@ -69,9 +69,4 @@ def ray_cluster(address: str | None, workers: int) -> Iterator[Any]:
             ray.shutdown()
 
 
-def cluster_cpus(ray: Any) -> int:
-    """The CPUs of the connected cluster's live nodes."""
-    return int(sum(node["Resources"].get("CPU", 0) for node in ray.nodes() if node["Alive"]))
-
-
-__all__ = ["DISTRIBUTION", "cluster_cpus", "ray_cluster"]
+__all__ = ["DISTRIBUTION", "ray_cluster"]

@@ -15,6 +15,7 @@ import argparse
 import importlib
 import json
 import sys
+from pathlib import Path
 from typing import Any, Sequence
 
 USAGE_ERROR = 2
@@ -56,6 +57,25 @@ def json_object_arg(text: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
     return value
+
+
+def json_object_file(path: Path, option: str, kind: str) -> dict[str, Any]:
+    """The JSON object in the file ``path`` given to ``option``; a ValueError says why it cannot be read, is not
+    JSON or holds no object (of ``kind`` fields)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise ValueError(f"{option} file {str(path)!r} cannot be read: {reason}") from None
+    try:
+        values = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{option} file {str(path)!r} is not valid JSON: {err}") from None
+    if not isinstance(values, dict):
+        raise ValueError(
+            f"{option} file {str(path)!r} must hold a JSON object of {kind} fields, got {type(values).__name__}"
+        )
+    return values
 
 
 def scenario_arg(text: str) -> str:

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator, Mapping, NoReturn, Sequence, TextIO
 
+from agents.cli import json_object_file
+
 if TYPE_CHECKING:
     from detector import Bank, BankConfig, ConfidenceEnhancer, MovingObjectArray
     from detector.bag import BadMessage, BagReader, BagTopic, Recovery, SensorMessage
@@ -316,7 +318,7 @@ def load_configs(choice: str) -> dict[str, BankConfig]:
         return {LASERSCAN: BankConfig.paper_laserscan(), POINTCLOUD2: BankConfig.paper_pointcloud()}
     if Path(choice).suffix.lower() != ".json":
         raise ValueError(f"--config must be one of {CONFIG_CHOICES} or a .json file, got {choice!r}")
-    values = _json_object(Path(choice), "--config", "BankConfig")
+    values = json_object_file(Path(choice), "--config", "BankConfig")
     try:
         config = BankConfig.from_dict(values)
     except (ValueError, TypeError) as err:
@@ -330,7 +332,7 @@ def load_projection(path: Path | None) -> dict[str, object]:
         return dict(DEFAULT_CLOUD_PROJECTION)
     from detector.pointcloud import CloudProjection
 
-    values = dict(DEFAULT_CLOUD_PROJECTION) | _json_object(path, "--cloud-projection", "CloudProjection")
+    values = dict(DEFAULT_CLOUD_PROJECTION) | json_object_file(path, "--cloud-projection", "CloudProjection")
     try:
         CloudProjection.from_dict(values)  # fail before reading the recording, not at its first cloud
     except (ValueError, TypeError) as err:
@@ -338,21 +340,6 @@ def load_projection(path: Path | None) -> dict[str, object]:
     return values
 
 
-def _json_object(path: Path, option: str, kind: str) -> dict[str, object]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
-        raise ValueError(f"{option} file {str(path)!r} cannot be read: {reason}") from None
-    try:
-        values = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{option} file {str(path)!r} is not valid JSON: {err}") from None
-    if not isinstance(values, dict):
-        raise ValueError(
-            f"{option} file {str(path)!r} must hold a JSON object of {kind} fields, got {type(values).__name__}"
-        )
-    return values
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

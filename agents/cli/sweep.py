@@ -73,13 +73,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def _json_file(option: str, path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{option} {str(path)!r} is not valid JSON: {error}") from None
-
-
 def base_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The TrainConfig fields every trial starts from: --config with the command line's options over them."""
     from agents.cli.train import config_file
@@ -97,13 +90,13 @@ def _report(record: dict[str, Any]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check the sweep, run its trials, print the table and the best trial."""
-    from agents.cli import fail
+    from agents.cli import fail, json_object_file
     from agents.training.sweep import SweepConfig, prepare_sweep, table
 
     try:
         if args.out.exists() and not args.out.is_dir():
             raise ValueError(f"--out {str(args.out)!r} is a file, not a directory")
-        config = SweepConfig(space=_json_file("--space", args.space), base=base_settings(args), trials=args.trials,
+        config = SweepConfig(space=json_object_file(args.space, "--space", "search space"), base=base_settings(args), trials=args.trials,
                              parallel=args.parallel, metric=args.metric, eval_episodes=args.eval_episodes,
                              sampler=args.sampler, seed=args.seed, backend=args.backend,
                              ray_address=args.ray_address)
